@@ -1,0 +1,1018 @@
+r"""Exact (non-LMI) stability reference for linear retarded systems with one delay.
+
+The system is
+
+.. math::
+
+    \dot x(t) = A x(t) + B x(t - \tau), \qquad A, B \in \mathbb{R}^{n \times n},\ \tau \ge 0,
+
+with characteristic matrix :math:`\Delta(s) = sI - A - B e^{-s\tau}`.  Two independent routes are
+implemented and cross-checked against each other (DESIGN §6):
+
+1. **Rightmost roots** (:func:`characteristic_roots`, :func:`rightmost_roots`,
+   :func:`spectral_abscissa`, :func:`is_stable`): Chebyshev collocation of the infinitesimal generator
+   of the solution semigroup (Breda, Maset & Vermiglio, SIAM J. Sci. Comput. 27, 2005), followed by a
+   Newton polish of every candidate on :math:`\det\Delta(s) = 0`.
+2. **Crossing analysis** (:func:`crossing_frequencies`, :func:`delay_margin`): all
+   :math:`\omega > 0`, :math:`|z| = 1` with :math:`\det(j\omega I - A - zB) = 0` from a quadratic
+   eigenvalue problem of size :math:`n^2` (Kronecker elimination of :math:`z`, in the spirit of
+   Chen, Gu & Nett, IEEE TAC 40, 1995), the delays :math:`\tau_k = ((-\arg z) \bmod 2\pi + 2\pi k)/\omega`
+   and the crossing directions :math:`\operatorname{sign}\operatorname{Re}(ds/d\tau)`.
+
+Structural zero roots: if :math:`\det(A + B) = 0`, :math:`s = 0` is a root for every :math:`\tau`
+(consensus :math:`\dot x = -L x(t-\tau)`).  Their number :math:`g = n - \operatorname{rank}(A+B)` is
+reported separately, the analysis is done modulo these :math:`g` roots, and the verdict is then
+"marginal", never "stable".
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+
+from stability.exceptions import ComputationError
+from stability.validation import as_matrix, positive_float
+
+__all__ = [
+    "Crossing",
+    "CrossingFamily",
+    "DelayMargin",
+    "IntervalCheck",
+    "RootSet",
+    "StabilityAt",
+    "characteristic_roots",
+    "crossing_frequencies",
+    "delay_margin",
+    "is_stable",
+    "rightmost_roots",
+    "spectral_abscissa",
+    "structural_zero_multiplicity",
+]
+
+# Collocation degrees tried in turn; the sequence grows by ~1.5 so that two consecutive degrees
+# differ enough for a stagnation test to mean convergence.
+_DEGREES = (12, 18, 27, 40, 60, 90, 135, 200, 300, 450)
+_DEGREE_TOL = 1e-10  # relative movement of the rightmost eigenvalues between two degrees
+_MAX_COLLOCATION_SIZE = 6000  # (N + 1) n cap; above it the degree stops growing
+_NEWTON_MAXIT = 40
+_NEWTON_MAX_MOVE = 1e-6  # relative distance a converged collocation eigenvalue may move under Newton
+_RESIDUAL_TOL = 1e-11  # relative smallest singular value of Delta accepted as "a root"
+_RANK_RTOL = 1e-9  # relative tolerance on singular values of A + B for the structural zeros
+_AXIS_RTOL = 1e-9  # |Re s| below this (times the problem scale) counts as "on the axis"
+_MAX_EVENTS = 20000
+
+
+# --------------------------------------------------------------------------------------------
+# results
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RootSet:
+    """Rightmost characteristic roots with their evidence.
+
+    Attributes
+    ----------
+    roots
+        Refined roots, sorted by real part descending (conjugates both present, repeated roots
+        repeated).
+    residuals
+        :math:`\\sigma_{\\min}(\\Delta(s))` at each root (absolute).
+    relative_residuals
+        The same divided by :math:`|s| + \\|A\\|_2 + \\|B\\|_2 |e^{-s\\tau}|`.
+    degree
+        Chebyshev degree :math:`N` of the collocation whose eigenvalues were refined (0 when
+        :math:`\\tau = 0`).
+    degree_converged
+        True when the rightmost eigenvalues moved less than ``1e-10`` (relative) between the last
+        two degrees.
+    dropped
+        Collocation candidates among the requested ones whose Newton polish did not converge.
+    tau
+        The delay.
+    """
+
+    roots: np.ndarray
+    residuals: np.ndarray
+    relative_residuals: np.ndarray
+    degree: int
+    degree_converged: bool
+    dropped: np.ndarray
+    tau: float
+
+
+@dataclass(frozen=True)
+class StabilityAt:
+    """Stability of :math:`\\dot x = Ax + Bx(t-\\tau)` at one delay.
+
+    Attributes
+    ----------
+    verdict
+        ``"stable"`` (every root in the open left half-plane), ``"unstable"`` (a root with positive
+        real part) or ``"marginal"`` (structural zero roots, or a non-structural root on the axis).
+    rightmost
+        Rightmost root other than the structural zeros (``nan`` if there is none, e.g. ``n = g``
+        at ``tau = 0``).
+    abscissa
+        Its real part (``-inf`` if there is none).
+    zero_root_multiplicity
+        Number of structural zero roots removed before judging (geometric multiplicity of 0 as an
+        eigenvalue of :math:`A + B`).
+    tau
+        The delay.
+    roots
+        The evidence: the roots found (structural zeros included).
+    """
+
+    verdict: str
+    rightmost: complex
+    abscissa: float
+    zero_root_multiplicity: int
+    tau: float
+    roots: np.ndarray = field(repr=False)
+
+
+@dataclass(frozen=True)
+class Crossing:
+    """A characteristic root crossing (or touching) the imaginary axis at :math:`s = \\pm j\\omega`.
+
+    ``direction`` is +1 when the root moves into the right half-plane as :math:`\\tau` grows,
+    -1 when it moves back, 0 when it touches (:math:`\\operatorname{Re} ds/d\\tau \\approx 0`).
+    ``multiplicity`` counts coincident roots (semisimple repeated roots, e.g. repeated Laplacian
+    eigenvalues); for :math:`\\omega > 0` each of them is a conjugate pair.
+    """
+
+    tau: float
+    omega: float
+    direction: int
+    multiplicity: int = 1
+
+
+@dataclass(frozen=True)
+class CrossingFamily:
+    """All crossings :math:`\\tau_k = (\\theta_0 + 2\\pi k)/\\omega` of one root :math:`j\\omega`.
+
+    :math:`z = e^{-j\\theta_0}` is the value with :math:`\\det(j\\omega I - A - zB) = 0`.
+    """
+
+    omega: float
+    theta0: float
+    multiplicity: int
+    residual: float
+
+
+@dataclass(frozen=True)
+class IntervalCheck:
+    """Cross-check of the crossing count by the collocation roots at one delay."""
+
+    tau: float
+    predicted_unstable: int
+    found_unstable: int
+    abscissa: float
+
+
+@dataclass(frozen=True)
+class DelayMargin:
+    """Delay margin and stability intervals of :math:`\\dot x = Ax + Bx(t-\\tau)`.
+
+    Attributes
+    ----------
+    stable_at_zero
+        Every non-structural root of :math:`A + B` is in the open left half-plane.
+    margin
+        Right end of the stability interval that starts at 0 (``math.inf`` if stable for every
+        delay, ``0.0`` if not stable at ``tau = 0``).
+    intervals
+        Open (``lo = 0`` closed when ``stable_at_zero``) intervals of ``[0, tau_max]`` on which every
+        non-structural root is in the open left half-plane; ``hi`` may be ``math.inf``.
+    crossings
+        Every crossing with ``tau <= tau_max``, sorted by ``tau``.
+    zero_root_multiplicity
+        Number of structural zero roots (geometric multiplicity of 0 in :math:`A + B`).
+    marginal
+        True when structural zero roots exist: "stable" then means stable modulo them.
+    tau_max
+        Upper end of the delays analysed.
+    complete
+        True when the result is proven for every :math:`\\tau \\ge 0` (no stability beyond
+        ``tau_max``), e.g. with the default ``tau_max``.
+    unstable_counts
+        Number of non-structural roots in the closed right half-plane on each sub-interval between
+        consecutive crossing delays: tuples ``(lo, hi, count)``.
+    checks
+        Collocation cross-checks of the counts (one per checked sub-interval).
+    families
+        The crossing frequencies found.
+    """
+
+    stable_at_zero: bool
+    margin: float
+    intervals: tuple[tuple[float, float], ...]
+    crossings: tuple[Crossing, ...]
+    zero_root_multiplicity: int
+    marginal: bool
+    tau_max: float
+    complete: bool
+    unstable_counts: tuple[tuple[float, float, int], ...] = field(repr=False)
+    checks: tuple[IntervalCheck, ...] = field(repr=False)
+    families: tuple[CrossingFamily, ...] = field(repr=False)
+
+
+# --------------------------------------------------------------------------------------------
+# helpers
+# --------------------------------------------------------------------------------------------
+
+
+def _system(A: Any, B: Any) -> tuple[np.ndarray, np.ndarray]:
+    a = as_matrix("A", A, square=True)
+    b = as_matrix("B", B, shape=a.shape)
+    return a, b
+
+
+def _scale(A: np.ndarray, B: np.ndarray) -> float:
+    return max(1.0, float(np.linalg.norm(A, 2) + np.linalg.norm(B, 2)))
+
+
+def _cheb(N: int) -> tuple[np.ndarray, np.ndarray]:
+    """Chebyshev points ``x_j = cos(pi j / N)`` and the differentiation matrix (Trefethen, 2000)."""
+    x = np.cos(np.pi * np.arange(N + 1) / N)
+    c = np.ones(N + 1)
+    c[0] = c[-1] = 2.0
+    c *= (-1.0) ** np.arange(N + 1)
+    X = np.tile(x, (N + 1, 1)).T
+    dX = X - X.T
+    D = np.outer(c, 1.0 / c) / (dX + np.eye(N + 1))
+    D -= np.diag(D.sum(axis=1))
+    return x, D
+
+
+def _generator(At: np.ndarray, Bt: np.ndarray, N: int) -> np.ndarray:
+    r"""Collocated generator for :math:`\dot x = \tilde A x + \tilde B x(t-1)` on ``[-1, 0]``.
+
+    Nodes :math:`\theta_j = (x_j - 1)/2`, so :math:`\theta_0 = 0`, :math:`\theta_N = -1`; rows
+    :math:`j \ge 1` differentiate, row 0 imposes the splicing condition
+    :math:`\varphi'(0) = \tilde A\varphi(0) + \tilde B\varphi(-1)`.
+    """
+    n = At.shape[0]
+    _, D = _cheb(N)
+    G = np.kron(2.0 * D, np.eye(n))
+    G[:n, :] = 0.0
+    G[:n, :n] = At
+    G[:n, N * n :] += Bt
+    return G
+
+
+def _newton(At: np.ndarray, Bt: np.ndarray, mu0: complex) -> tuple[complex, bool]:
+    r"""Polish a root of :math:`\det(\mu I - \tilde A - \tilde B e^{-\mu})` (delay normalised to 1).
+
+    Newton on :math:`u = f/f'` (Schröder's modification) with :math:`f = \det\Delta`:
+    :math:`h = f'/f = \operatorname{tr}(\Delta^{-1}\Delta')`,
+    :math:`h' = \operatorname{tr}(\Delta^{-1}\Delta'') - \operatorname{tr}((\Delta^{-1}\Delta')^2)`,
+    step :math:`\mu \leftarrow \mu + h/h'`.  It converges quadratically also at semisimple repeated
+    roots (repeated Laplacian eigenvalues), where plain Newton on :math:`\det` is only linear.
+    """
+    n = At.shape[0]
+    eye = np.eye(n)
+    mu = complex(mu0)
+    scale = 1.0 + float(np.linalg.norm(At, 2) + np.linalg.norm(Bt, 2))
+    last_step = math.inf
+    for _ in range(_NEWTON_MAXIT):
+        e = np.exp(-mu)
+        Dm = mu * eye - At - Bt * e
+        rhs = np.hstack([eye + Bt * e, -Bt * e])
+        with np.errstate(all="ignore"):
+            try:
+                sol = np.linalg.solve(Dm, rhs)
+            except np.linalg.LinAlgError:
+                return mu, True  # exactly singular: mu is a root to working precision
+            X, Y = sol[:, :n], sol[:, n:]
+            h = np.trace(X)
+            dh = np.trace(Y) - np.sum(X * X.T)
+            step = h / dh
+        if not np.isfinite(step):
+            return mu, True
+        mu_new = mu + step
+        tol = 4e-16 * max(1.0, abs(mu), scale)
+        if abs(step) <= tol or (abs(step) <= 1e-9 * max(1.0, abs(mu)) and abs(step) >= 0.5 * last_step):
+            # stagnation at rounding level: the root is as accurate as double precision allows
+            return mu_new if abs(step) <= tol else mu, True
+        last_step = abs(step)
+        mu = mu_new
+    return mu, False
+
+
+def _sigma_min(M: np.ndarray) -> float:
+    return float(np.linalg.svd(M, compute_uv=False)[-1])
+
+
+def _delta(A: np.ndarray, B: np.ndarray, s: complex, tau: float) -> np.ndarray:
+    n = A.shape[0]
+    return s * np.eye(n) - A - B * np.exp(-s * tau)
+
+
+def _sort_roots(r: np.ndarray) -> np.ndarray:
+    r = np.asarray(r, dtype=complex)
+    # by real part descending, then imaginary part descending, so conjugates sit together
+    order = np.lexsort((-r.imag, -r.real))
+    return r[order]
+
+
+def structural_zero_multiplicity(A: Any, B: Any) -> int:
+    r"""Number :math:`g = n - \operatorname{rank}(A + B)` of roots fixed at :math:`s = 0` for all :math:`\tau`.
+
+    The rank uses singular values of :math:`A + B` below ``1e-9`` times
+    :math:`\max(1, \|A\|_2 + \|B\|_2)`.
+    """
+    a, b = _system(A, B)
+    return _zero_multiplicity(a, b)
+
+
+def _zero_multiplicity(A: np.ndarray, B: np.ndarray) -> int:
+    sv = np.linalg.svd(A + B, compute_uv=False)
+    return int(np.sum(sv <= _RANK_RTOL * _scale(A, B)))
+
+
+# --------------------------------------------------------------------------------------------
+# route 1: rightmost roots
+# --------------------------------------------------------------------------------------------
+
+
+def _take_rightmost(ev: np.ndarray, count: int) -> np.ndarray:
+    ev = _sort_roots(ev)
+    k = min(count, ev.size)
+    # do not cut a conjugate pair in two
+    if 0 < k < ev.size and abs(ev[k - 1].imag) > 0 and abs(ev[k] - np.conj(ev[k - 1])) <= 1e-8 * max(
+        1.0, abs(ev[k])
+    ):
+        k += 1
+    return ev[:k]
+
+
+def _moved(new: np.ndarray, old: np.ndarray) -> float:
+    if new.size == 0:
+        return 0.0
+    dist = np.min(np.abs(new[:, None] - old[None, :]), axis=1)
+    return float(np.max(dist / np.maximum(1.0, np.abs(new))))
+
+
+def characteristic_roots(A: Any, B: Any, tau: Any, *, count: int = 8, degree: int | None = None) -> RootSet:
+    r"""Rightmost ``count`` roots of :math:`\det(sI - A - Be^{-s\tau}) = 0` with evidence.
+
+    With :math:`\mu = s\tau` the problem becomes :math:`\det(\mu I - A\tau - B\tau e^{-\mu}) = 0`
+    (delay 1).  Its solution operator's generator on :math:`[-1, 0]` is collocated at :math:`N + 1`
+    Chebyshev nodes; the eigenvalues of the resulting :math:`(N+1)n` matrix approximate the
+    rightmost roots with spectral accuracy (Breda, Maset & Vermiglio 2005).
+
+    Degree choice (``degree=None``): :math:`N` runs through 12, 18, 27, 40, 60, 90, ... and stops at
+    the first :math:`N` whose ``count`` rightmost eigenvalues each lie within ``1e-10`` (relative to
+    :math:`\max(1, |\mu|)`) of an eigenvalue of the previous degree.  The growth stops when
+    :math:`(N+1)n` would exceed 6000; ``degree_converged`` then says False.
+
+    Every candidate is then polished by Newton's method on :math:`u = \det\Delta / (\det\Delta)'`
+    (quadratic convergence, also at semisimple repeated roots).  A candidate whose polish does not
+    converge, moves by more than ``1e-6`` (relative), or ends with a relative residual
+    :math:`\sigma_{\min}(\Delta(s))/(|s| + \|A\| + \|B\||e^{-s\tau}|)` above ``1e-11`` is dropped and
+    listed in ``dropped``.  With :math:`\tau = 0` the roots are the eigenvalues of :math:`A + B`.
+
+    Parameters
+    ----------
+    A, B
+        Real square matrices of equal shape.
+    tau
+        Delay, finite and :math:`\ge 0`.
+    count
+        Number of roots wanted (one more when the last one's conjugate would be cut off).
+    degree
+        Fixed Chebyshev degree :math:`N` (no adaptation), for experiments.
+
+    Returns
+    -------
+    RootSet
+    """
+    a, b = _system(A, B)
+    t = positive_float("tau", tau, allow_zero=True)
+    if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1:
+        from stability.exceptions import ConfigError
+
+        raise ConfigError(f"count: expected an integer >= 1, found {count!r}")
+    if degree is not None and (isinstance(degree, bool) or not isinstance(degree, (int, np.integer)) or degree < 2):
+        from stability.exceptions import ConfigError
+
+        raise ConfigError(f"degree: expected an integer >= 2 or None, found {degree!r}")
+    n = a.shape[0]
+    if t == 0.0:
+        ev = _take_rightmost(np.linalg.eigvals(a + b), count)
+        res = np.array([_sigma_min(_delta(a, b, s, 0.0)) for s in ev])
+        rel = res / (np.abs(ev) + np.linalg.norm(a, 2) + np.linalg.norm(b, 2) + 1e-300)
+        return RootSet(ev, res, rel, 0, True, np.zeros(0, dtype=complex), 0.0)
+
+    At, Bt = a * t, b * t
+    if degree is not None:
+        N = int(degree)
+        mu_raw = _take_rightmost(np.linalg.eigvals(_generator(At, Bt, N)), count)
+        converged_degree = False
+    else:
+        prev = None
+        mu_raw = np.zeros(0, dtype=complex)
+        converged_degree = False
+        N = _DEGREES[0]
+        for N in _DEGREES:
+            if prev is not None and (N + 1) * n > _MAX_COLLOCATION_SIZE:
+                N = prev_N
+                break
+            ev = np.linalg.eigvals(_generator(At, Bt, N))
+            mu_raw = _take_rightmost(ev, count)
+            if prev is not None and _moved(mu_raw, prev) <= _DEGREE_TOL:
+                converged_degree = True
+                break
+            prev, prev_N = ev, N
+
+    kept, dropped = [], []
+    normA, normB = float(np.linalg.norm(a, 2)), float(np.linalg.norm(b, 2))
+    for m0 in mu_raw:
+        mu, ok = _newton(At, Bt, m0)
+        s = mu / t
+        moved = abs(mu - m0) / max(1.0, abs(m0))
+        res = _sigma_min(_delta(a, b, s, t))
+        rel = res / (abs(s) + normA + normB * abs(np.exp(-s * t)))
+        if ok and moved <= _NEWTON_MAX_MOVE and rel <= _RESIDUAL_TOL:
+            kept.append((s, res, rel))
+        else:
+            dropped.append(m0 / t)
+    kept.sort(key=lambda item: (-item[0].real, -item[0].imag))
+    roots = np.array([k[0] for k in kept], dtype=complex)
+    # Newton breaks exact conjugate symmetry at rounding level; restore it for the user
+    roots = _symmetrise(roots)
+    return RootSet(
+        roots=roots,
+        residuals=np.array([k[1] for k in kept]),
+        relative_residuals=np.array([k[2] for k in kept]),
+        degree=int(N),
+        degree_converged=converged_degree,
+        dropped=np.array(dropped, dtype=complex),
+        tau=t,
+    )
+
+
+def _symmetrise(roots: np.ndarray) -> np.ndarray:
+    out = roots.copy()
+    used = np.zeros(out.size, dtype=bool)
+    for i, r in enumerate(out):
+        if used[i]:
+            continue
+        used[i] = True
+        tol = 1e-9 * max(1.0, abs(r))
+        if abs(r.imag) <= tol:
+            out[i] = complex(r.real, 0.0) if abs(r.imag) <= 1e-12 * max(1.0, abs(r)) else r
+            continue
+        cands = [j for j in range(out.size) if not used[j] and abs(out[j] - np.conj(r)) <= tol]
+        if cands:
+            j = cands[0]
+            used[j] = True
+            avg = 0.5 * (r + np.conj(out[j]))
+            out[i], out[j] = avg, np.conj(avg)
+    return _sort_roots(out)
+
+
+def rightmost_roots(A: Any, B: Any, tau: Any, *, count: int = 8, degree: int | None = None) -> np.ndarray:
+    r"""Rightmost roots of :math:`\det(sI - A - Be^{-s\tau}) = 0`, sorted by real part descending.
+
+    See :func:`characteristic_roots` for the method, the degree choice and the evidence; this
+    returns only the refined roots (conjugate pairs both included, repeated roots repeated).
+
+    Raises
+    ------
+    ComputationError
+        If a candidate that could be the rightmost root was dropped by the Newton polish.
+    """
+    rs = characteristic_roots(A, B, tau, count=count, degree=degree)
+    _check_dropped(rs)
+    return rs.roots
+
+
+def _check_dropped(rs: RootSet) -> None:
+    if rs.dropped.size and (rs.roots.size == 0 or np.max(rs.dropped.real) >= rs.roots[0].real - 1e-9):
+        raise ComputationError(
+            f"rightmost roots at tau={rs.tau:g}: Newton polish failed at candidate "
+            f"{rs.dropped[np.argmax(rs.dropped.real)]:.6g}; try a fixed larger degree"
+        )
+
+
+def spectral_abscissa(A: Any, B: Any, tau: Any) -> float:
+    r"""Largest real part of the characteristic roots (structural zero roots included).
+
+    Use :func:`is_stable` for the abscissa modulo the structural zeros.
+    """
+    return float(rightmost_roots(A, B, tau, count=4)[0].real)
+
+
+def _remove_structural(roots: np.ndarray, g: int, scale: float, tau: float) -> np.ndarray:
+    if g == 0:
+        return roots
+    tol = 1e-7 * scale
+    idx = np.argsort(np.abs(roots))[:g]
+    if idx.size < g or np.any(np.abs(roots[idx]) > tol):
+        raise ComputationError(
+            f"structural zero roots at tau={tau:g}: expected {g} roots at s=0, found "
+            f"{int(np.sum(np.abs(roots) <= tol))} within {tol:.1e}"
+        )
+    keep = np.ones(roots.size, dtype=bool)
+    keep[idx] = False
+    return roots[keep]
+
+
+def _nonstructural_roots(a: np.ndarray, b: np.ndarray, t: float, g: int, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """Roots with the structural zeros removed; ``count`` grows until a root with Re < 0 closes the list."""
+    n = a.shape[0]
+    scale = _scale(a, b)
+    c = count + g
+    while True:
+        rs = characteristic_roots(a, b, t, count=c)
+        _check_dropped(rs)
+        others = _remove_structural(rs.roots, g, scale, t)
+        complete = t == 0.0 and c >= n
+        if complete or (others.size and others[-1].real < -_AXIS_RTOL * scale) or c > 400:
+            if not complete and not (others.size and others[-1].real < -_AXIS_RTOL * scale):
+                raise ComputationError(f"roots at tau={t:g}: more than 400 roots in the closed right half-plane")
+            return others, rs.roots
+        c *= 2
+
+
+def is_stable(A: Any, B: Any, tau: Any) -> StabilityAt:
+    r"""Stability of :math:`\dot x = Ax + Bx(t-\tau)` at one delay from the rightmost roots.
+
+    Verdict: with :math:`g` structural zero roots removed and :math:`a` the largest real part of
+    the remaining roots, ``"unstable"`` if :math:`a > \epsilon`, ``"marginal"`` if
+    :math:`|a| \le \epsilon` or :math:`g > 0`, ``"stable"`` otherwise, where
+    :math:`\epsilon = 10^{-9} \max(1, \|A\|_2 + \|B\|_2)`.
+    """
+    a, b = _system(A, B)
+    t = positive_float("tau", tau, allow_zero=True)
+    g = _zero_multiplicity(a, b)
+    others, allroots = _nonstructural_roots(a, b, t, g, 4)
+    eps = _AXIS_RTOL * _scale(a, b)
+    if others.size == 0:
+        right, absc = complex("nan"), -math.inf
+    else:
+        right, absc = complex(others[0]), float(others[0].real)
+    if absc > eps:
+        verdict = "unstable"
+    elif absc >= -eps or g > 0:
+        verdict = "marginal"
+    else:
+        verdict = "stable"
+    return StabilityAt(verdict, right, absc, g, t, allroots)
+
+
+# --------------------------------------------------------------------------------------------
+# route 2: crossings
+# --------------------------------------------------------------------------------------------
+
+
+def _omega_candidates(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    r"""Real :math:`\omega \ge 0` that can carry a root :math:`j\omega` for some :math:`|z| = 1`.
+
+    If :math:`(j\omega I - A)v = zBv` and :math:`|z| = 1`, then :math:`1/z = \bar z` is an
+    eigenvalue of the conjugate pencil, i.e. :math:`Bw = z(-j\omega I - A)w`; both pencils share
+    :math:`z` iff
+    :math:`(j\omega I - A)\otimes(-j\omega I - A) - B\otimes B
+    = \omega^2 I + j\omega(A\otimes I - I\otimes A) + A\otimes A - B\otimes B` is singular.  This
+    quadratic eigenvalue problem has identity leading coefficient, so its companion linearisation
+    (size :math:`2n^2`) is an ordinary eigenproblem and never a singular pencil.
+    """
+    n = A.shape[0]
+    eye = np.eye(n)
+    C = 1j * (np.kron(A, eye) - np.kron(eye, A))
+    K = np.kron(A, A) - np.kron(B, B)
+    m = n * n
+    comp = np.zeros((2 * m, 2 * m), dtype=complex)
+    comp[:m, m:] = np.eye(m)
+    comp[m:, :m] = -K
+    comp[m:, m:] = -C
+    w = np.linalg.eigvals(comp)
+    scale = _scale(A, B)
+    # generous: repeated (defective) roots are perturbed off the real axis by ~sqrt(eps);
+    # every candidate is verified and refined afterwards
+    real = w[np.abs(w.imag) <= 1e-5 * np.maximum(1.0, np.abs(w)) * scale]
+    om = np.abs(real.real)
+    return np.sort(om)
+
+
+def _refine_crossing(A: np.ndarray, B: np.ndarray, omega: float, theta: float) -> tuple[float, float, float]:
+    r"""Newton on :math:`\det(j\omega I - A - e^{-j\theta}B) = 0` in the two real unknowns."""
+    n = A.shape[0]
+    eye = np.eye(n)
+
+    def resid(om: float, th: float) -> float:
+        return _sigma_min(1j * om * eye - A - np.exp(-1j * th) * B)
+
+    best = (omega, theta, resid(omega, theta))
+    om, th = omega, theta
+    for _ in range(30):
+        z = np.exp(-1j * th)
+        M = 1j * om * eye - A - z * B
+        try:
+            X = np.linalg.solve(M, np.hstack([1j * eye, 1j * z * B]))
+        except np.linalg.LinAlgError:
+            break
+        h_om, h_th = np.trace(X[:, :n]), np.trace(X[:, n:])
+        # F(x + dx) ~ F (1 + h_om dom + h_th dth) = 0, two real equations
+        J = np.array([[h_om.real, h_th.real], [h_om.imag, h_th.imag]])
+        try:
+            d = np.linalg.solve(J, np.array([-1.0, 0.0]))
+        except np.linalg.LinAlgError:
+            break
+        if not np.all(np.isfinite(d)):
+            break
+        om, th = om + d[0], th + d[1]
+        r = resid(om, th)
+        if r < best[2]:
+            best = (om, th, r)
+        if abs(d[0]) + abs(d[1]) <= 1e-15 * max(1.0, abs(om)):
+            break
+    return best
+
+
+def crossing_frequencies(A: Any, B: Any) -> tuple[CrossingFamily, ...]:
+    r"""All :math:`(\omega > 0, z = e^{-j\theta_0})` with :math:`\det(j\omega I - A - zB) = 0`.
+
+    Candidates :math:`\omega` come from the :math:`n^2` quadratic eigenproblem of
+    :func:`_omega_candidates`; at each, the generalized eigenvalues :math:`z` of
+    :math:`(j\omega I - A, B)` with :math:`||z| - 1| \le 10^{-6}` are kept, refined by Newton in
+    :math:`(\omega, \theta)` and accepted when
+    :math:`\sigma_{\min}(j\omega I - A - zB) \le 10^{-9}\max(1, \|A\| + \|B\|)`.  Coincident roots
+    (same :math:`\omega, z`) are merged and their number is the multiplicity (dimension of the
+    null space).  ``theta0`` is in :math:`[0, 2\pi)`, snapped to 0 when within ``1e-12``.
+
+    Raises
+    ------
+    ComputationError
+        If :math:`j\omega` is a root for every :math:`z` (a structural imaginary root).
+    """
+    a, b = _system(A, B)
+    return _crossing_families(a, b)
+
+
+def _crossing_families(a: np.ndarray, b: np.ndarray) -> tuple[CrossingFamily, ...]:
+    n = a.shape[0]
+    eye = np.eye(n)
+    scale = _scale(a, b)
+    cands = _omega_candidates(a, b)
+    cands = cands[cands > 1e-9 * scale]
+    # cluster candidates (repeated roots of the n^2 problem)
+    centres: list[float] = []
+    for w in cands:
+        if not centres or w - centres[-1] > 1e-7 * max(1.0, w):
+            centres.append(float(w))
+    found: list[tuple[float, float, float]] = []
+    for w in centres:
+        P = 1j * w * eye - a
+        # structural imaginary root: the z-pencil is singular
+        if _sigma_min(P - 0.37 * b) <= 1e-12 * scale and _sigma_min(P - (0.61 + 0.2j) * b) <= 1e-12 * scale:
+            raise ComputationError(
+                f"crossings: s=j*{w:.6g} is a root for every delay (A and B share an eigenvector); "
+                "such structural imaginary roots are not supported"
+            )
+        alpha, beta = scipy.linalg.eig(P, b, right=False, homogeneous_eigvals=True)
+        with np.errstate(all="ignore"):
+            z = alpha / beta
+        z = z[np.isfinite(z)]
+        z = z[np.abs(np.abs(z) - 1.0) <= 1e-6]
+        for zz in z:
+            th = float((-np.angle(zz)) % (2 * np.pi))
+            om, th, res = _refine_crossing(a, b, w, th)
+            if om > 1e-9 * scale and res <= 1e-9 * scale:
+                found.append((float(om), float(th % (2 * np.pi)), float(res)))
+    # merge coincident roots; multiplicity = number of merged z (each from the pencil counts once)
+    found.sort()
+    fams: list[CrossingFamily] = []
+    groups: list[list[tuple[float, float, float]]] = []
+    for f in found:
+        placed = False
+        for grp in groups:
+            g0 = grp[0]
+            dth = abs((f[1] - g0[1] + np.pi) % (2 * np.pi) - np.pi)
+            if abs(f[0] - g0[0]) <= 1e-8 * max(1.0, f[0]) and dth <= 1e-8:
+                grp.append(f)
+                placed = True
+                break
+        if not placed:
+            groups.append([f])
+    for grp in groups:
+        om, th, res = min(grp, key=lambda x: x[2])
+        # a cluster centre may have produced the same root several times; the multiplicity is
+        # the null-space dimension of Delta(j omega)
+        M = 1j * om * eye - a - np.exp(-1j * th) * b
+        sv = np.linalg.svd(M, compute_uv=False)
+        mult = int(np.sum(sv <= max(1e-7 * scale, 1e3 * res)))
+        if th < 1e-12 or 2 * np.pi - th < 1e-12:
+            th = 0.0
+        fams.append(CrossingFamily(om, th, max(mult, 1), res))
+    fams.sort(key=lambda f: (f.omega, f.theta0))
+    return tuple(fams)
+
+
+def _null_bases(M: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray]:
+    U, _, Vh = np.linalg.svd(M)
+    return U[:, -m:], Vh[-m:, :].conj().T
+
+
+def _root_derivatives(a: np.ndarray, b: np.ndarray, s: complex, tau: float, m: int) -> np.ndarray:
+    r""":math:`ds/d\tau` of the :math:`m` roots at a semisimple root :math:`s`.
+
+    With left/right null bases :math:`W, V` of :math:`\Delta(s)`, the branches satisfy
+    :math:`(W^H \partial_s\Delta V)\,\dot s\,x = -W^H\partial_\tau\Delta V\,x`, where
+    :math:`\partial_s\Delta = I + \tau Be^{-s\tau}`, :math:`\partial_\tau\Delta = sBe^{-s\tau}`
+    (implicit function theorem; :math:`m = 1` gives :math:`-w^H\partial_\tau\Delta v / w^H\partial_s\Delta v`).
+    """
+    n = a.shape[0]
+    e = np.exp(-s * tau)
+    W, V = _null_bases(_delta(a, b, s, tau), m)
+    Ds = W.conj().T @ (np.eye(n) + tau * b * e) @ V
+    Dt = W.conj().T @ (s * b * e) @ V
+    if np.linalg.cond(Ds) > 1e10:
+        raise ComputationError(
+            f"crossing at s={s:.6g}, tau={tau:.6g}: the root is not semisimple; direction undefined"
+        )
+    return np.linalg.eigvals(-np.linalg.solve(Ds, Dt))
+
+
+def _direction(dsdt: complex) -> int:
+    tol = 1e-9 * max(1.0, abs(dsdt))
+    if dsdt.real > tol:
+        return 1
+    if dsdt.real < -tol:
+        return -1
+    return 0
+
+
+def _zero_events(a: np.ndarray, b: np.ndarray, g: int) -> tuple[list[float], bool]:
+    r"""Delays at which a non-structural real root passes through :math:`s = 0`.
+
+    With real null bases :math:`W` (left) and :math:`V` (right) of :math:`A + B`, the zero root has
+    algebraic multiplicity exactly :math:`g` iff :math:`W^T(I + \tau B)V` is nonsingular; the
+    events are the real :math:`\tau \ge 0` where it is singular.  Returns the events and whether
+    the pencil is singular (then :math:`s = 0` has multiplicity :math:`> g` for every delay).
+    """
+    U, _, Vh = np.linalg.svd(a + b)
+    W, V = U[:, -g:], Vh[-g:, :].T
+    P0, P1 = W.T @ V, W.T @ b @ V
+    rng = np.random.default_rng(0)
+    probes = rng.uniform(0.3, 3.0, size=2)
+    if all(np.linalg.svd(P0 + t * P1, compute_uv=False)[-1] <= 1e-12 * _scale(a, b) for t in probes):
+        return [], True
+    lam = scipy.linalg.eigvals(P0, -P1)
+    ev = []
+    for t in lam:
+        if np.isfinite(t) and abs(t.imag) <= 1e-9 * max(1.0, abs(t)) and t.real >= -1e-12:
+            ev.append(max(0.0, float(t.real)))
+    return sorted(ev), False
+
+
+def _zero_event_direction(a: np.ndarray, b: np.ndarray, g: int, tstar: float) -> int:
+    r"""Direction of the small real root through :math:`s = 0` at an event :math:`\tau^*`.
+
+    Bordering :math:`M = [[\Delta, W], [V^T, 0]]` (nonsingular near :math:`s = 0`), Jacobi's
+    identity gives :math:`\det\Delta = \det M \det E_{22}` with :math:`E_{22}` the trailing block of
+    :math:`M^{-1}`, so :math:`f = \det E_{22} = s^g(c_g + c_{g+1}s + \dots)`.  The Taylor
+    coefficients come from an FFT on a small circle; the extra root is
+    :math:`\approx -c_g/c_{g+1}`, evaluated at :math:`\tau^*(1 \pm 10^{-4})`.
+    """
+    n = a.shape[0]
+    U, _, Vh = np.linalg.svd(a + b)
+    W, V = U[:, -g:], Vh[-g:, :].T
+    K = 32
+    # M(s) stays close to the nonsingular M(0) while |s| (1 + tau |B|) << sigma_{n-g}(A + B)
+    sv = np.linalg.svd(a + b, compute_uv=False)
+    rho = 1e-2 * sv[n - g - 1] / (1.0 + tstar * np.linalg.norm(b, 2)) if n > g else 1e-3
+    pts = rho * np.exp(2j * np.pi * np.arange(K) / K)
+
+    def small_root(t: float) -> float:
+        vals = np.empty(K, dtype=complex)
+        for i, s in enumerate(pts):
+            M = np.zeros((n + g, n + g), dtype=complex)
+            M[:n, :n] = _delta(a, b, s, t)
+            M[:n, n:] = W
+            M[n:, :n] = V.T
+            E = np.linalg.inv(M)[n:, n:]
+            vals[i] = np.linalg.det(E)
+        c = np.fft.fft(vals) / K / rho ** np.arange(K)
+        return float((-c[g] / c[g + 1]).real)
+
+    h = 1e-4 * max(tstar, 1e-3)
+    before = small_root(max(tstar - h, 0.0)) if tstar > 0 else -1.0
+    after = small_root(tstar + h)
+    if before < 0 < after:
+        return 1
+    if before > 0 > after:
+        return -1
+    return 0
+
+
+def _default_tau_max(
+    families: list[tuple[CrossingFamily, int]], n0: int, zero_events: list[tuple[float, int]]
+) -> tuple[float, bool]:
+    r"""Smallest delay beyond which the count of unstable roots provably stays :math:`\ge 1`.
+
+    With :math:`\kappa_f(\tau) = \#\{k: \tau_k \le \tau\}` for family :math:`f`,
+    :math:`(\omega\tau - \theta_0)/2\pi \le \kappa_f \le (\omega\tau - \theta_0)/2\pi + 1`, and the
+    direction of a family does not depend on :math:`k` (Cooke & van den Driessche 1986), the count
+    is bounded below by a linear function of :math:`\tau`; the bound is where it reaches 1.
+    """
+    const = float(n0 + sum(d for _, d in zero_events))
+    slope = 0.0
+    for fam, d in families:
+        w = 2.0 * fam.multiplicity
+        if d > 0:
+            const += -w * fam.theta0 / (2 * np.pi)
+            slope += w * fam.omega / (2 * np.pi)
+        elif d < 0:
+            const -= w * (1.0 - fam.theta0 / (2 * np.pi))
+            slope -= w * fam.omega / (2 * np.pi)
+    last_zero = max([t for t, _ in zero_events], default=0.0)
+    first = max([(f.theta0 / f.omega) for f, _ in families], default=0.0)
+    if slope > 0:
+        tb = max(0.0, (1.0 - const) / slope)
+        return max(tb, last_zero, first) * 1.001 + 1e-12, True
+    return 0.0, False
+
+
+def delay_margin(A: Any, B: Any, *, tau_max: Any = None) -> DelayMargin:
+    r"""Delay margin and stability intervals in :math:`\tau` from the crossing frequencies.
+
+    The number of non-structural roots in the open right half-plane is counted at :math:`\tau = 0`
+    (eigenvalues of :math:`A + B`, structural zeros removed) and updated at every crossing
+    :math:`\tau_k = (\theta_0 + 2\pi k)/\omega` by :math:`2m\,\mathrm{sign}\operatorname{Re}(ds/d\tau)`
+    (:math:`m` coincident conjugate pairs; touching changes nothing).  When :math:`\det(A+B) = 0`,
+    delays at which a further real root passes through 0 (see :func:`_zero_events`) change it by
+    one.  Every sub-interval between consecutive crossing delays that is stable or borders a
+    stable one (all of them if there are at most 40) is cross-checked at its midpoint by counting
+    the collocation roots of :func:`characteristic_roots`; a disagreement raises
+    :class:`ComputationError`.
+
+    Parameters
+    ----------
+    A, B
+        Real square matrices of equal shape.
+    tau_max
+        Largest delay analysed.  Default: the smallest delay beyond which the system is provably
+        never stable again — the count of unstable roots is bounded below by a linear function of
+        :math:`\tau` (crossings of one frequency recur every :math:`2\pi/\omega` with the same
+        direction), and the default is where that bound reaches 1 (times 1.001); the result is
+        then ``complete``.  Without any destabilising crossing frequency the default is
+        :math:`\infty` (nothing changes after the last event).
+
+    Returns
+    -------
+    DelayMargin
+    """
+    a, b = _system(A, B)
+    if tau_max is not None:
+        user_max = positive_float("tau_max", tau_max)
+    n = a.shape[0]
+    scale = _scale(a, b)
+    eps = _AXIS_RTOL * scale
+    g = _zero_multiplicity(a, b)
+
+    # --- tau = 0
+    ev0 = np.linalg.eigvals(a + b)
+    if g:
+        idx = np.argsort(np.abs(ev0))[:g]
+        keep = np.ones(n, dtype=bool)
+        keep[idx] = False
+        ev0 = ev0[keep]
+    n_pos0 = int(np.sum(ev0.real > eps))
+    n_axis0 = int(np.sum(np.abs(ev0.real) <= eps))
+
+    # --- zero-root events (only with structural zeros)
+    zero_events: list[tuple[float, int]] = []
+    always_zero = False
+    if g:
+        taus, always_zero = _zero_events(a, b, g)
+        for t in taus:
+            zero_events.append((t, _zero_event_direction(a, b, g, t)))
+
+    # --- crossing families and their directions
+    fams = _crossing_families(a, b)
+    fam_dir: list[tuple[CrossingFamily, int]] = []
+    for f in fams:
+        t0 = f.theta0 / f.omega
+        d = _root_derivatives(a, b, 1j * f.omega, t0, f.multiplicity)
+        dirs = {_direction(x) for x in d}
+        fam_dir.append((f, dirs.pop() if len(dirs) == 1 else 2))
+
+    if tau_max is None and not fams:
+        tmax, complete = math.inf, True
+    elif tau_max is None:
+        tmax, complete = _default_tau_max([fd for fd in fam_dir if fd[1] != 2], n_pos0, zero_events)
+        if not complete:
+            tmax = max([f.theta0 / f.omega for f in fams] + [t for t, _ in zero_events] + [0.0])
+            # no destabilising frequency (only touching ones): the pattern repeats for ever
+            tmax = 2.0 * tmax + 2 * np.pi / min(f.omega for f in fams)
+    else:
+        tmax, complete = user_max, False
+
+    # --- enumerate events
+    events: list[tuple[float, float, int, int]] = []  # (tau, omega, change, direction)
+    crossings: list[Crossing] = []
+    for f, _ in fam_dir:
+        k = 0
+        while True:
+            t = (f.theta0 + 2 * np.pi * k) / f.omega
+            if t > tmax:
+                break
+            d = _root_derivatives(a, b, 1j * f.omega, t, f.multiplicity)
+            dirs = [_direction(x) for x in d]
+            change = 2 * sum(dirs)
+            direction = dirs[0] if len(set(dirs)) == 1 else 2
+            if direction == 2:
+                raise ComputationError(
+                    f"crossing at tau={t:.6g}, omega={f.omega:.6g}: coincident roots move in different directions"
+                )
+            events.append((t, f.omega, change, direction))
+            crossings.append(Crossing(float(t), f.omega, direction, f.multiplicity))
+            k += 1
+            if len(events) > _MAX_EVENTS:
+                raise ComputationError(f"delay_margin: more than {_MAX_EVENTS} crossings below tau_max={tmax:g}")
+    for t, d in zero_events:
+        if t <= tmax:
+            events.append((t, 0.0, d, d))
+            crossings.append(Crossing(float(t), 0.0, d, 1))
+    events.sort()
+    crossings.sort(key=lambda c: (c.tau, c.omega))
+
+    # --- counts on sub-intervals between consecutive event delays
+    if always_zero:
+        n_pos0 += 1  # a non-structural zero root at every delay: never stable modulo g
+    stable_at_zero = n_pos0 == 0 and n_axis0 == 0
+    tol0 = 1e-12
+    count = n_pos0
+    breaks: list[float] = []
+    changes: list[int] = []
+    for t, _, change, direction in events:
+        if t <= tol0:
+            # a root on the axis at tau = 0 is not in n_pos0: only a move to the right counts
+            count += max(change, 0) if direction != 0 else 0
+            continue
+        if breaks and t - breaks[-1] <= 1e-12 * max(1.0, t):
+            changes[-1] += change
+        else:
+            breaks.append(t)
+            changes.append(change)
+    bounds = [0.0] + breaks
+    counts: list[tuple[float, float, int]] = []
+    for i, lo in enumerate(bounds):
+        hi = bounds[i + 1] if i + 1 < len(bounds) else tmax
+        if hi > lo:
+            if count < 0:
+                raise ComputationError(f"delay_margin: negative count of unstable roots on ({lo:g}, {hi:g})")
+            counts.append((lo, hi, count))
+        if i + 1 < len(bounds):
+            count += changes[i]
+
+    # --- cross-check with the collocation roots
+    checks: list[IntervalCheck] = []
+    m = len(counts)
+    todo = set(range(m)) if m <= 40 else set()
+    for i, (_, _, c) in enumerate(counts):
+        if c == 0:
+            todo.update({i - 1, i, i + 1})
+    todo.update({0, m - 1})
+    for i in sorted(j for j in todo if 0 <= j < m):
+        lo_i, hi_i, c = counts[i]
+        tm = 2.0 * lo_i + 1.0 if math.isinf(hi_i) else 0.5 * (lo_i + hi_i)
+        others, _ = _nonstructural_roots(a, b, tm, g, c + 4)
+        found = int(np.sum(others.real > eps))
+        on_axis = int(np.sum(np.abs(others.real) <= eps))
+        absc = float(others[0].real) if others.size else -math.inf
+        checks.append(IntervalCheck(tm, c, found, absc))
+        if found != c or on_axis:
+            raise ComputationError(
+                f"delay_margin: crossing analysis predicts {c} unstable root(s) at tau={tm:.6g}, "
+                f"collocation finds {found} (abscissa {absc:.3g}); the two methods disagree"
+            )
+
+    intervals = tuple((lo_i, hi_i) for lo_i, hi_i, c in counts if c == 0)
+    if not stable_at_zero:
+        margin = 0.0
+    else:
+        # the first event after 0 ends the first interval, whatever tau_max is
+        first = [f.theta0 / f.omega for f in fams if f.theta0 > 0] + [t for t, _ in zero_events if t > tol0]
+        margin = min(first, default=math.inf)
+    return DelayMargin(
+        stable_at_zero=stable_at_zero,
+        margin=float(margin),
+        intervals=tuple(intervals),
+        crossings=tuple(crossings),
+        zero_root_multiplicity=g,
+        marginal=g > 0,
+        tau_max=float(tmax),
+        complete=complete,
+        unstable_counts=tuple(counts),
+        checks=tuple(checks),
+        families=tuple(fams),
+    )
