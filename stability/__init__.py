@@ -1,0 +1,37 @@
+"""stability: certify networked manipulators under delayed sliding-mode control, with evidence."""
+
+from stability.closed_loop import (
+    DelaySystem,
+    NetworkLoop,
+    SlidingSubsystem,
+    network_loop,
+    protocol_coefficients,
+    sliding_subsystem,
+)
+from stability.config import Config, default_config_text, load_config, parse_config
+from stability.exceptions import ComputationError, ConfigError, DimensionError, StabilityError
+from stability.model import ManipulatorModel, derive_model
+from stability.network import laplacian, modal_systems
+
+__all__ = [
+    "ComputationError",
+    "Config",
+    "ConfigError",
+    "DelaySystem",
+    "DimensionError",
+    "ManipulatorModel",
+    "NetworkLoop",
+    "SlidingSubsystem",
+    "StabilityError",
+    "default_config_text",
+    "derive_model",
+    "laplacian",
+    "load_config",
+    "modal_systems",
+    "network_loop",
+    "parse_config",
+    "protocol_coefficients",
+    "sliding_subsystem",
+]
+
+__version__ = "0.1.0"

@@ -1,0 +1,243 @@
+"""The ``stability`` command line: parse, call the library, print (DESIGN §8).
+
+Exit codes: 0 success / certified / every claim holds; 1 a completed check that is not certified
+(or an audit with failing steps); 2 bad input or a failure to compute, with one line on stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+import numpy as np
+
+from stability.exceptions import ConfigError, StabilityError
+
+__all__ = ["main"]
+
+DESCRIPTION = """\
+stability: certify, with evidence, whether p networked 3-DOF manipulators under the cross-coupled
+second-order sliding-mode controller are stable with a constant communication delay tau, how large
+tau may grow, and how far each Lyapunov-Krasovskii certificate is from the exact delay margin.
+
+Every subcommand takes an optional TOML configuration (none = the paper's configuration; print it
+with `stability config`) and --json for machine-readable output.
+Exit codes: 0 certified / success, 1 completed but not certified (or failing audit steps),
+2 bad input or failure to compute."""
+
+
+class _UsageError(Exception):
+    """Raised instead of argparse's print-usage-and-exit, so errors stay one line."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        raise _UsageError(f"{self.prog}: {message}")
+
+
+def _floats(name: str) -> Callable[[str], list[float]]:
+    def parse(text: str) -> list[float]:
+        try:
+            values = [float(v) for v in text.split(",")]
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected comma-separated numbers for {name}, found {text!r}") from None
+        if not all(np.isfinite(values)):
+            raise argparse.ArgumentTypeError(f"expected finite numbers for {name}, found {text!r}")
+        return values
+
+    return parse
+
+
+def _json_matrix(name: str) -> Callable[[str], np.ndarray]:
+    def parse(text: str) -> np.ndarray:
+        try:
+            value = json.loads(text)
+        except json.JSONDecodeError:
+            raise argparse.ArgumentTypeError(f"expected a JSON matrix for {name} like [[-1,0],[0,-2]], found {text!r}") from None
+        from stability.validation import as_matrix
+
+        try:
+            return as_matrix(name, value, square=True)
+        except ConfigError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    return parse
+
+
+def _nonneg_float(name: str) -> Callable[[str], float]:
+    def parse(text: str) -> float:
+        try:
+            x = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number for {name}, found {text!r}") from None
+        if not np.isfinite(x) or x < 0:
+            raise argparse.ArgumentTypeError(f"expected a finite number >= 0 for {name}, found {text!r}")
+        return x
+
+    return parse
+
+
+def _add_common(p: argparse.ArgumentParser, *, config: bool = True) -> None:
+    if config:
+        p.add_argument("config", nargs="?", type=Path, help="TOML configuration (default: the paper's)")
+    p.add_argument("--json", action="store_true", help="machine-readable JSON on stdout")
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="stability", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND")
+    raw = argparse.RawDescriptionHelpFormatter
+
+    p = sub.add_parser(
+        "model",
+        help="derived M, C, G and their property checks",
+        formatter_class=raw,
+        epilog="example:\n  stability model --q 0.5,0.8,0.2 --dq 0,0.1,0 --json",
+    )
+    _add_common(p)
+    p.add_argument("--q", type=_floats("--q"), help="joint angles a,b,c (rad) to evaluate at")
+    p.add_argument("--dq", type=_floats("--dq"), help="joint velocities a,b,c (rad/s); needs --q")
+    p.add_argument("--latex", action="store_true", help="print the symbolic matrices as LaTeX")
+
+    p = sub.add_parser(
+        "config",
+        help="print the built-in paper configuration (TOML) to copy and edit",
+        formatter_class=raw,
+        epilog="example:\n  stability config > study.toml",
+    )
+
+    return parser
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
+def _print_json(data: Any) -> None:
+    print(json.dumps(data, indent=2, default=_json_default))
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.floating, np.integer)):
+        return obj.item()
+    if isinstance(obj, complex):
+        return [obj.real, obj.imag]
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def _load(args: argparse.Namespace) -> Any:
+    from stability.config import load_config
+
+    return load_config(args.config)
+
+
+def _cmd_config(args: argparse.Namespace) -> int:
+    from stability.config import default_config_text
+
+    sys.stdout.write(default_config_text())
+    return 0
+
+
+def _cmd_model(args: argparse.Namespace) -> int:
+    from stability.model import derive_model
+    from stability.validation import as_vector
+
+    cfg = _load(args)
+    if args.dq is not None and args.q is None:
+        raise ConfigError("--dq: expected --q as well (a state is q and dq), found --dq alone")
+    if args.q is not None:
+        as_vector("--q", args.q, cfg.robot.dof)
+    if args.dq is not None:
+        as_vector("--dq", args.dq, cfg.robot.dof)
+    model = derive_model(cfg.robot)
+    checks = model.checks
+    out: dict[str, Any] = {"geometry": cfg.robot.geometry}
+    if args.q is not None:
+        values = model.evaluate(args.q, args.dq)
+        out.update(
+            q=list(args.q),
+            dq=list(args.dq) if args.dq is not None else [0.0, 0.0, 0.0],
+            M=values["M"].tolist(),
+            C=values["C"].tolist(),
+            G=values["G"].tolist(),
+        )
+    else:
+        out.update(
+            M=[[str(e) for e in row] for row in model.display("M").tolist()],
+            C=[[str(e) for e in row] for row in model.display("C").tolist()],
+            G=[str(e) for e in model.display("G")],
+        )
+    out["checks"] = checks.as_dict()
+    out["bounds"] = {"m_min": checks.m_min, "m_max": checks.m_max}
+    out["derivation_seconds"] = model.derivation_seconds
+    if args.json:
+        _print_json(out)
+    else:
+        _print_model(model, out, latex=args.latex)
+    return 0 if all(checks.as_dict().values()) else 1
+
+
+def _print_model(model: Any, out: dict[str, Any], *, latex: bool) -> None:
+    import sympy as sp
+
+    print(f"{out['geometry']} arm, derived in {out['derivation_seconds']:.2f} s")
+    for name in ("M", "C", "G"):
+        if "q" in out:
+            print(f"\n{name}(q={out['q']}, dq={out['dq']}) =")
+            print(np.array2string(np.asarray(out[name]), precision=6, suppress_small=False))
+        else:
+            expr = model.display(name)
+            print(f"\n{name} =")
+            print(sp.latex(expr) if latex else sp.pretty(expr, wrap_line=False, num_columns=200))
+    print("\nchecks:")
+    for name, ok in out["checks"].items():
+        print(f"  {'PASS' if ok else 'FAIL'}  {name}")
+    b = out["bounds"]
+    print(f"eigenvalues of M over the joint space: m_min = {b['m_min']:.6g}, m_max = {b['m_max']:.6g}")
+
+
+_COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
+    "config": _cmd_config,
+    "model": _cmd_model,
+}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit code."""
+    parser = _build_parser()
+    try:
+        args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+    except _UsageError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if args.command is None:
+        parser.print_help()
+        return 0
+    try:
+        return _COMMANDS[args.command](args)
+    except StabilityError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        return 2
+    except Exception as exc:  # a bug, not bad input: still one line, with a way to see more
+        if os.environ.get("STABILITY_DEBUG"):
+            raise
+        where = type(exc).__name__
+        print(f"error: internal failure while computing ({where}: {_one_line(str(exc))}); "
+              "rerun with STABILITY_DEBUG=1 for a traceback", file=sys.stderr)
+        return 2
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

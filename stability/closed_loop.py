@@ -1,0 +1,218 @@
+"""The closed loop to certify (DESIGN §4): sliding subsystem and delayed network system.
+
+With an exact model the SOSMC gives, per robot, :math:`\\dot s = \\sigma`,
+:math:`\\dot\\sigma = -\\mu^2 s - 2\\mu\\sigma + v` (the sliding subsystem, certified by an LMI in
+:math:`L_z`), and :math:`\\dot\\varepsilon = -\\lambda\\varepsilon + s`. With
+:math:`z = \\int \\xi` and :math:`\\eta = \\varepsilon - z` the network state :math:`x = (\\eta, z)`
+obeys a linear retarded system whose matrices are derived here symbolically from each protocol's
+definition of :math:`\\xi`; nothing is typed by hand.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cache
+
+import numpy as np
+import sympy as sp
+from scipy.linalg import solve_continuous_lyapunov
+
+from stability.exceptions import ComputationError, ConfigError
+from stability.validation import as_vector
+
+__all__ = [
+    "DelaySystem",
+    "NetworkLoop",
+    "ProtocolCoefficients",
+    "SlidingSubsystem",
+    "assemble",
+    "error_dynamics",
+    "network_loop",
+    "protocol_coefficients",
+    "sliding_subsystem",
+]
+
+
+@dataclass(frozen=True)
+class SlidingSubsystem:
+    r"""The sliding dynamics :math:`\dot Z = \Phi Z + \Gamma v`, :math:`Z = (s, \sigma)`.
+
+    ``Lz`` solves :math:`\Phi^T L_z + L_z \Phi = -I` (the controller's switching direction
+    :math:`\Gamma^T L_z Z` uses it); ``Phi``, ``Gamma`` are :math:`2n\times 2n` and :math:`2n\times n`.
+    """
+
+    Phi: np.ndarray
+    Gamma: np.ndarray
+    Lz: np.ndarray
+
+
+def sliding_subsystem(mu: object) -> SlidingSubsystem:
+    r"""Build :math:`\Phi = [[0, I], [-\mu^2, -2\mu]]`, :math:`\Gamma = (0; I)` and a Lyapunov :math:`L_z`.
+
+    Parameters
+    ----------
+    mu
+        Diagonal of :math:`\mu` (one positive value per joint).
+    """
+    m = as_vector("controller.mu", mu, positive=True)
+    n = m.size
+    Phi = np.block([[np.zeros((n, n)), np.eye(n)], [-np.diag(m**2), -2.0 * np.diag(m)]])
+    Gamma = np.vstack([np.zeros((n, n)), np.eye(n)])
+    Lz = solve_continuous_lyapunov(Phi.T, -np.eye(2 * n))
+    return SlidingSubsystem(Phi=Phi, Gamma=Gamma, Lz=0.5 * (Lz + Lz.T))
+
+
+# --- the delayed network system -------------------------------------------------------------
+
+_t = sp.Symbol("t", real=True)
+
+
+@dataclass(frozen=True)
+class ProtocolCoefficients:
+    r"""How one protocol's :math:`\xi_i` depends on the errors, read off its definition symbolically.
+
+    :math:`\xi_i = \sum_j a_{ij}\Lambda_0\,[c_{sn}\eta_i(t) + c_{sd}\eta_i(t-\tau) + c_{nn}\eta_j(t)
+    + c_{nd}\eta_j(t-\tau)] + \sum_j a_{ij}\Lambda_0\,[f_n q_d(t) + f_d q_d(t-\tau)]`.
+    """
+
+    protocol: str
+    self_now: int
+    self_delayed: int
+    neighbour_now: int
+    neighbour_delayed: int
+    forcing_now: int
+    forcing_delayed: int
+    definition: sp.Expr
+
+    @property
+    def forced(self) -> bool:
+        """True when :math:`q_d(t) - q_d(t-\\tau)` drives the error dynamics (it does not vanish)."""
+        return self.forcing_now != 0 or self.forcing_delayed != 0
+
+
+def protocol_coefficients(protocol: str) -> ProtocolCoefficients:
+    """Derive the coefficients of ``protocol`` from its definition of ξ (DESIGN §2 table)."""
+    qi, qj, qd = (sp.Function(name, real=True) for name in ("q_i", "q_j", "q_d"))
+    tau = sp.Symbol("tau", positive=True)
+    definitions = {
+        "paper": qi(_t) - qj(_t - tau),
+        "compensated": (qi(_t) - qd(_t)) - (qj(_t - tau) - qd(_t - tau)),
+        "symmetric": qi(_t - tau) - qj(_t - tau),
+    }
+    if protocol not in definitions:
+        raise ConfigError(f"coupling.protocol: expected one of {', '.join(definitions)}, found {protocol!r}")
+    xi = definitions[protocol]
+    # Substitute q = η + q_d and read the (constant) coefficients of each signal.
+    eta_i, eta_j = sp.Function("eta_i", real=True), sp.Function("eta_j", real=True)
+    signals = {
+        "self_now": eta_i(_t),
+        "self_delayed": eta_i(_t - tau),
+        "neighbour_now": eta_j(_t),
+        "neighbour_delayed": eta_j(_t - tau),
+        "forcing_now": qd(_t),
+        "forcing_delayed": qd(_t - tau),
+    }
+    expr = sp.expand(
+        xi.subs({qi(_t): eta_i(_t) + qd(_t), qi(_t - tau): eta_i(_t - tau) + qd(_t - tau),
+                 qj(_t): eta_j(_t) + qd(_t), qj(_t - tau): eta_j(_t - tau) + qd(_t - tau)})
+    )
+    placeholders = {sig: sp.Symbol(f"_{name}") for name, sig in signals.items()}
+    linear = expr.xreplace(placeholders)
+    coeffs = {name: linear.coeff(placeholders[sig]) for name, sig in signals.items()}
+    rest = sp.expand(linear - sum(c * placeholders[signals[n]] for n, c in coeffs.items()))
+    if rest != 0 or any(not c.is_Integer for c in coeffs.values()):
+        raise ComputationError(f"protocol {protocol!r}: ξ is not a constant-coefficient linear form ({rest})")
+    return ProtocolCoefficients(protocol=protocol, definition=xi, **{k: int(v) for k, v in coeffs.items()})
+
+
+@cache
+def error_dynamics() -> dict[str, sp.Expr]:
+    r"""The error dynamics of one joint, derived from the definitions (eqs. 15–17, corrected).
+
+    With :math:`\varepsilon = \eta + z`, :math:`\dot z = \xi` and :math:`s = \dot\varepsilon +
+    \lambda\varepsilon`: :math:`\dot\eta = -\lambda\eta - \lambda z - \xi + s`.
+    """
+    eta, z, xi, s, lam = sp.symbols("eta z xi s lambda", real=True)
+    eps_dot = -lam * (eta + z) + s  # from s = ε̇ + λε
+    return {"eta_dot": sp.expand(eps_dot - xi), "z_dot": xi}
+
+
+@dataclass(frozen=True)
+class DelaySystem:
+    r"""A linear retarded system :math:`\dot x = A_0 x(t) + A_1 x(t-\tau)` with labelled states."""
+
+    A0: np.ndarray
+    A1: np.ndarray
+    labels: tuple[str, ...]
+    note: str = ""
+
+    @property
+    def n(self) -> int:
+        return self.A0.shape[0]
+
+
+@dataclass(frozen=True)
+class NetworkLoop:
+    """The delayed subsystem of a configured network, per joint and in full."""
+
+    protocol: ProtocolCoefficients
+    coupling_now: np.ndarray  # K0 with ξ = K0 η + K1 η(t−τ) + forcing (one joint, unit Λ0)
+    coupling_delayed: np.ndarray
+    lam: tuple[float, ...]
+    lambda0: tuple[float, ...]
+
+    def joint_system(self, k: int, *, reduce: bool = True) -> DelaySystem:
+        """The full network system of joint ``k``: state (η_1..η_p, z_1..z_p) of that joint."""
+        K0 = self.lambda0[k] * self.coupling_now
+        K1 = self.lambda0[k] * self.coupling_delayed
+        return assemble(K0, K1, self.lam[k], reduce=reduce)
+
+
+def assemble(K0: np.ndarray, K1: np.ndarray, lam: float, *, reduce: bool = True) -> DelaySystem:
+    r"""Block system in :math:`x = (\eta, z)` from :math:`\xi = K_0\eta + K_1\eta(t-\tau)`.
+
+    .. math:: A_0 = \begin{pmatrix}-\lambda I - K_0 & -\lambda I\\ K_0 & 0\end{pmatrix},\quad
+              A_1 = \begin{pmatrix}-K_1 & 0\\ K_1 & 0\end{pmatrix}
+
+    (coefficients taken from :func:`error_dynamics`). With ``reduce``, directions :math:`w` of
+    :math:`z` with :math:`w^T K_0 = w^T K_1 = 0` are dropped: there :math:`w^T\dot z \equiv 0`, and
+    :math:`z(0) = 0`, so :math:`w^T z \equiv 0` exactly and those states carry no dynamics (e.g. the
+    common mode of :math:`z` under the ``symmetric`` protocol).
+    """
+    eta, z, xi, _s, lam_sym = sp.symbols("eta z xi s lambda", real=True)
+    dyn = error_dynamics()
+    c_eta = float(dyn["eta_dot"].coeff(eta).subs(lam_sym, lam))
+    c_z = float(dyn["eta_dot"].coeff(z).subs(lam_sym, lam))
+    c_xi = float(dyn["eta_dot"].coeff(xi))
+    m = K0.shape[0]
+    eye = np.eye(m)
+    U = eye
+    if reduce:
+        u, sv, _ = np.linalg.svd(np.hstack([K0, K1]))
+        rank = int(np.sum(sv > 1e-12 * max(1.0, sv.max(initial=0.0))))
+        if rank < m:
+            U = u[:, :rank]  # z = U y: the directions of z that move
+    r = U.shape[1]
+    A0 = np.block([[c_eta * eye + c_xi * K0, c_z * U], [U.T @ K0, np.zeros((r, r))]])
+    A1 = np.block([[c_xi * K1, np.zeros((m, r))], [U.T @ K1, np.zeros((r, r))]])
+    labels = tuple(f"eta[{i}]" for i in range(m)) + tuple(f"z[{i}]" for i in range(r))
+    note = "" if r == m else f"{m - r} direction(s) of z conserved at 0 and removed"
+    return DelaySystem(A0=A0, A1=A1, labels=labels, note=note)
+
+
+def network_loop(protocol: str, adjacency: np.ndarray, lam: object, lambda0: object) -> NetworkLoop:
+    """The network's delayed subsystem for a protocol and weighted adjacency ``a_ij``."""
+    coeffs = protocol_coefficients(protocol)
+    a = np.asarray(adjacency, dtype=float)
+    D = np.diag(a.sum(axis=1))
+    K0 = coeffs.self_now * D + coeffs.neighbour_now * a
+    K1 = coeffs.self_delayed * D + coeffs.neighbour_delayed * a
+    lam_v = as_vector("controller.lambda", lam, positive=True)
+    l0 = as_vector("coupling.lambda0", lambda0, lam_v.size, positive=True)
+    return NetworkLoop(
+        protocol=coeffs,
+        coupling_now=K0,
+        coupling_delayed=K1,
+        lam=tuple(map(float, lam_v)),
+        lambda0=tuple(map(float, l0)),
+    )

@@ -1,0 +1,490 @@
+"""Study configuration: one TOML file, validated into frozen dataclasses.
+
+With no file the built-in paper configuration (``stability/data/paper.toml``) is used;
+``stability config`` prints it. Every field is checked when loading and the first problem is
+reported as one line naming the key, what was expected and what was found
+(:class:`~stability.exceptions.ConfigError`).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from stability.exceptions import ConfigError
+from stability.validation import as_matrix, as_vector, positive_float
+
+__all__ = [
+    "CertifySpec",
+    "Config",
+    "ControllerSpec",
+    "CouplingSpec",
+    "NetworkSpec",
+    "RobotSpec",
+    "SimulationSpec",
+    "TrajectorySpec",
+    "default_config_text",
+    "load_config",
+    "parse_config",
+]
+
+GEOMETRIES = ("articulated", "planar")
+GRAPHS = ("complete", "ring", "path", "star", "explicit")
+PROTOCOLS = ("paper", "compensated", "symmetric")
+CONTROLLERS = ("sosmc", "smc")
+SWITCHINGS = ("sign", "tanh")
+METHODS = ("delay-independent", "jensen", "wirtinger", "bessel-legendre")
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """One manipulator (DESIGN §1): uniform solid cylinders, SI units."""
+
+    geometry: str
+    masses: tuple[float, ...]
+    lengths: tuple[float, ...]
+    radii: tuple[float, ...]
+    q0: tuple[float, ...]
+    gravity: float
+
+    @property
+    def dof(self) -> int:
+        return len(self.masses)
+
+
+@dataclass(frozen=True)
+class NetworkSpec:
+    """Robots and their communication graph (DESIGN §2); ``adjacency`` holds the weights a_ij."""
+
+    robots: int
+    graph: str
+    weight: float
+    adjacency: tuple[tuple[float, ...], ...]
+    offset: float
+
+    @property
+    def adjacency_matrix(self) -> np.ndarray:
+        return np.array(self.adjacency, dtype=float)
+
+
+@dataclass(frozen=True)
+class CouplingSpec:
+    """Coupling law ξ_i and delay (DESIGN §2)."""
+
+    protocol: str
+    tau: float
+    lambda0: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """Gains of the SOSMC (DESIGN §3) or of the classical SMC."""
+
+    kind: str
+    lam: tuple[float, ...]
+    mu: tuple[float, ...]
+    Q: tuple[float, ...]
+    K: tuple[float, ...]
+    switching: str
+    boundary: float
+    mass_scale: tuple[float, ...]
+    torque_limit: tuple[float, ...] | None
+
+
+@dataclass(frozen=True)
+class TrajectorySpec:
+    """Desired trajectory q_d,k(t) = amplitude_k sin(omega_k t)."""
+
+    amplitude: tuple[float, ...]
+    omega: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class SimulationSpec:
+    """Fixed-step simulation settings (DESIGN §7)."""
+
+    duration: float
+    step: float
+    noise: float
+    seed: int
+    window: float | None  # None: the last 40 % of the run
+
+    @property
+    def steps(self) -> int:
+        return round(self.duration / self.step)
+
+    @property
+    def metrics_window(self) -> float:
+        """Length in seconds of the final stretch over which run metrics are taken."""
+        return 0.4 * self.duration if self.window is None else self.window
+
+
+@dataclass(frozen=True)
+class CertifySpec:
+    """Which Lyapunov–Krasovskii functional certifies, and the strictness margin ε."""
+
+    method: str
+    order: int
+    epsilon: float
+
+
+@dataclass(frozen=True)
+class Config:
+    """A validated study. Build with :func:`load_config` or :func:`parse_config`."""
+
+    robot: RobotSpec
+    network: NetworkSpec
+    coupling: CouplingSpec
+    controller: ControllerSpec
+    trajectory: TrajectorySpec
+    simulation: SimulationSpec
+    certify: CertifySpec
+    source: str = field(default="built-in paper configuration", compare=False)
+
+    def with_overrides(self, **sections: dict[str, Any]) -> Config:
+        """Return a copy with some fields replaced, re-validated (e.g. ``coupling={"tau": 0.3}``)."""
+        raw = self.to_dict()
+        for section, values in sections.items():
+            if section not in raw:
+                raise ConfigError(f"{section}: unknown section, expected one of {sorted(raw)}")
+            raw[section].update(values)
+        return parse_config(raw, source=self.source)
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        """The configuration as plain TOML-compatible data (keys as in the file)."""
+        net = self.network
+        network: dict[str, Any] = {
+            "robots": net.robots,
+            "graph": net.graph,
+            "weight": net.weight,
+            "offset": net.offset,
+        }
+        if net.graph == "explicit":
+            network["adjacency"] = (net.adjacency_matrix / net.weight).tolist()
+        ctl = self.controller
+        controller: dict[str, Any] = {
+            "kind": ctl.kind,
+            "lambda": list(ctl.lam),
+            "mu": list(ctl.mu),
+            "Q": list(ctl.Q),
+            "K": list(ctl.K),
+            "switching": ctl.switching,
+            "boundary": ctl.boundary,
+            "mass_scale": list(ctl.mass_scale),
+        }
+        if ctl.torque_limit is not None:
+            controller["torque_limit"] = list(ctl.torque_limit)
+        r = self.robot
+        return {
+            "robot": {
+                "geometry": r.geometry,
+                "masses": list(r.masses),
+                "lengths": list(r.lengths),
+                "radii": list(r.radii),
+                "q0": list(r.q0),
+                "gravity": r.gravity,
+            },
+            "network": network,
+            "coupling": {
+                "protocol": self.coupling.protocol,
+                "tau": self.coupling.tau,
+                "lambda0": list(self.coupling.lambda0),
+            },
+            "controller": controller,
+            "trajectory": {
+                "amplitude": list(self.trajectory.amplitude),
+                "omega": list(self.trajectory.omega),
+            },
+            "simulation": {
+                "duration": self.simulation.duration,
+                "step": self.simulation.step,
+                "noise": self.simulation.noise,
+                "seed": self.simulation.seed,
+                **({} if self.simulation.window is None else {"window": self.simulation.window}),
+            },
+            "certify": {
+                "method": self.certify.method,
+                "order": self.certify.order,
+                "epsilon": self.certify.epsilon,
+            },
+        }
+
+
+def default_config_text() -> str:
+    """The built-in paper configuration, as the TOML text shipped in the package."""
+    return resources.files("stability").joinpath("data/paper.toml").read_text(encoding="utf-8")
+
+
+def load_config(path: str | Path | None = None) -> Config:
+    """Read and validate a configuration file; ``None`` gives the built-in paper configuration.
+
+    A file only needs the keys it changes: every section and key missing from it takes the
+    paper's value, so a study is a short diff against the paper.
+    """
+    if path is None:
+        return parse_config(tomllib.loads(default_config_text()))
+    p = Path(path)
+    try:
+        data = p.read_bytes()
+    except FileNotFoundError:
+        raise ConfigError(f"{p}: configuration file not found") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{p}: expected a TOML file, found a directory") from None
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot read the configuration file ({exc.strerror})") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError(f"{p}: expected UTF-8 TOML text, found undecodable bytes") from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: invalid TOML ({_one_line(str(exc))})") from None
+    return parse_config(raw, source=str(p))
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
+class _Section:
+    """Reads one TOML table, tracking which keys were used so unknown ones are refused."""
+
+    def __init__(self, name: str, user: Any, default: dict[str, Any]) -> None:
+        if not isinstance(user, dict):
+            raise ConfigError(f"[{name}]: expected a table, found {type(user).__name__}")
+        self.name = name
+        self.user = user
+        self.default = default
+
+    def key(self, key: str) -> str:
+        return f"{self.name}.{key}"
+
+    def get(self, key: str, fallback: Any = None) -> Any:
+        if key in self.user:
+            return self.user[key]
+        return self.default.get(key, fallback)
+
+    def given(self, key: str) -> bool:
+        return key in self.user
+
+    def refuse_unknown(self, allowed: set[str]) -> None:
+        unknown = sorted(set(self.user) - allowed)
+        if unknown:
+            raise ConfigError(
+                f"{self.key(unknown[0])}: unknown key, expected one of {', '.join(sorted(allowed))}"
+            )
+
+
+def _choice(sec: _Section, key: str, options: tuple[str, ...]) -> str:
+    value = sec.get(key)
+    if not isinstance(value, str) or value not in options:
+        raise ConfigError(f"{sec.key(key)}: expected one of {', '.join(options)}, found {value!r}")
+    return value
+
+
+def _integer(sec: _Section, key: str, minimum: int) -> int:
+    value = sec.get(key)
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(f"{sec.key(key)}: expected a whole number, found {value!r}")
+    if value < minimum:
+        raise ConfigError(f"{sec.key(key)}: expected a whole number >= {minimum}, found {value}")
+    return value
+
+
+def _vector(sec: _Section, key: str, n: int, *, positive: bool = True) -> tuple[float, ...]:
+    return tuple(float(v) for v in as_vector(sec.key(key), sec.get(key), n, positive=positive))
+
+
+def _number(sec: _Section, key: str, *, allow_zero: bool = False) -> float:
+    return positive_float(sec.key(key), sec.get(key), allow_zero=allow_zero)
+
+
+def _real(sec: _Section, key: str) -> float:
+    value = sec.get(key)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(float(min(max(value, -1e309), 1e309))):
+        raise ConfigError(f"{sec.key(key)}: expected a finite number, found {value!r}")
+    return float(value)
+
+
+def graph_adjacency(graph: str, p: int, weight: float) -> np.ndarray:
+    """Adjacency of a named graph on ``p`` robots, every edge weighted ``weight``."""
+    a = np.zeros((p, p))
+    if graph == "complete":
+        a[:] = 1.0
+        np.fill_diagonal(a, 0.0)
+    elif graph == "ring":
+        for i in range(p):
+            a[i, (i + 1) % p] = a[(i + 1) % p, i] = 1.0
+        np.fill_diagonal(a, 0.0)
+    elif graph == "path":
+        for i in range(p - 1):
+            a[i, i + 1] = a[i + 1, i] = 1.0
+    elif graph == "star":
+        a[0, 1:] = a[1:, 0] = 1.0
+    else:  # pragma: no cover - guarded by _choice
+        raise ConfigError(f"network.graph: expected one of {', '.join(GRAPHS)}, found {graph!r}")
+    return weight * a
+
+
+def _connected(a: np.ndarray) -> bool:
+    p = a.shape[0]
+    seen = {0}
+    frontier = [0]
+    while frontier:
+        i = frontier.pop()
+        for j in np.flatnonzero(a[i] > 0.0):
+            if int(j) not in seen:
+                seen.add(int(j))
+                frontier.append(int(j))
+    return len(seen) == p
+
+
+def _network(sec: _Section) -> NetworkSpec:
+    sec.refuse_unknown({"robots", "graph", "weight", "adjacency", "offset"})
+    graph = _choice(sec, "graph", GRAPHS)
+    weight = _number(sec, "weight")
+    offset = _real(sec, "offset")
+    if graph == "explicit":
+        if not sec.given("adjacency"):
+            raise ConfigError("network.adjacency: expected a p x p matrix when graph = 'explicit', found none")
+        a = as_matrix("network.adjacency", sec.get("adjacency"), square=True)
+        p = a.shape[0]
+        if sec.given("robots") and _integer(sec, "robots", 2) != p:
+            raise ConfigError(f"network.robots: expected {p} to match network.adjacency, found {sec.get('robots')}")
+        if p < 2:
+            raise ConfigError(f"network.adjacency: expected at least 2 robots, found {p}")
+        if not np.array_equal(a, a.T):
+            raise ConfigError("network.adjacency: expected a symmetric matrix (a_ij = a_ji), found an asymmetric one")
+        if np.any(a < 0.0):
+            raise ConfigError("network.adjacency: expected non-negative weights, found a negative entry")
+        if np.any(np.diag(a) != 0.0):
+            raise ConfigError("network.adjacency: expected a zero diagonal (a_ii = 0), found a non-zero one")
+        a = a * weight
+    else:
+        if sec.given("adjacency"):
+            raise ConfigError(f"network.adjacency: only allowed with graph = 'explicit', found graph = {graph!r}")
+        p = _integer(sec, "robots", 2)
+        if graph in ("ring",) and p < 3:
+            raise ConfigError(f"network.robots: a ring needs at least 3 robots, found {p}")
+        a = graph_adjacency(graph, p, weight)
+    if not _connected(a):
+        raise ConfigError("network.adjacency: expected a connected graph, found a disconnected one")
+    return NetworkSpec(
+        robots=p,
+        graph=graph,
+        weight=weight,
+        adjacency=tuple(tuple(float(v) for v in row) for row in a),
+        offset=offset,
+    )
+
+
+def parse_config(raw: dict[str, Any], *, source: str = "built-in paper configuration") -> Config:
+    """Validate plain TOML data (missing keys take the paper's values) into a :class:`Config`."""
+    default = tomllib.loads(default_config_text())
+    if not isinstance(raw, dict):
+        raise ConfigError(f"configuration: expected a TOML table, found {type(raw).__name__}")
+    unknown = sorted(set(raw) - set(default))
+    if unknown:
+        raise ConfigError(f"[{unknown[0]}]: unknown section, expected one of {', '.join(sorted(default))}")
+    secs = {name: _Section(name, raw.get(name, {}), default[name]) for name in default}
+
+    sec = secs["robot"]
+    sec.refuse_unknown({"geometry", "masses", "lengths", "radii", "q0", "gravity"})
+    geometry = _choice(sec, "geometry", GEOMETRIES)
+    masses = _vector(sec, "masses", len(as_vector("robot.masses", sec.get("masses"))))
+    n = len(masses)
+    if n != 3:
+        raise ConfigError(f"robot.masses: expected 3 values (3-DOF arm), found {n}")
+    robot = RobotSpec(
+        geometry=geometry,
+        masses=masses,
+        lengths=_vector(sec, "lengths", n),
+        radii=_vector(sec, "radii", n),
+        q0=_vector(sec, "q0", n, positive=False),
+        gravity=_number(sec, "gravity", allow_zero=True),
+    )
+
+    network = _network(secs["network"])
+
+    sec = secs["coupling"]
+    sec.refuse_unknown({"protocol", "tau", "lambda0"})
+    coupling = CouplingSpec(
+        protocol=_choice(sec, "protocol", PROTOCOLS),
+        tau=_number(sec, "tau", allow_zero=True),
+        lambda0=_vector(sec, "lambda0", n),
+    )
+
+    sec = secs["controller"]
+    sec.refuse_unknown(
+        {"kind", "lambda", "mu", "Q", "K", "switching", "boundary", "mass_scale", "torque_limit"}
+    )
+    controller = ControllerSpec(
+        kind=_choice(sec, "kind", CONTROLLERS),
+        lam=_vector(sec, "lambda", n),
+        mu=_vector(sec, "mu", n),
+        Q=_vector(sec, "Q", n),
+        K=_vector(sec, "K", n),
+        switching=_choice(sec, "switching", SWITCHINGS),
+        boundary=_number(sec, "boundary"),
+        mass_scale=_vector(sec, "mass_scale", n),
+        torque_limit=_vector(sec, "torque_limit", n) if sec.get("torque_limit") is not None else None,
+    )
+
+    sec = secs["trajectory"]
+    sec.refuse_unknown({"amplitude", "omega"})
+    trajectory = TrajectorySpec(
+        amplitude=_vector(sec, "amplitude", n, positive=False),
+        omega=_vector(sec, "omega", n, positive=False),
+    )
+
+    sec = secs["simulation"]
+    sec.refuse_unknown({"duration", "step", "noise", "seed", "window"})
+    duration = _number(sec, "duration")
+    step = _number(sec, "step")
+    if step > duration:
+        raise ConfigError(f"simulation.step: expected at most simulation.duration = {duration:g}, found {step:g}")
+    noise = _number(sec, "noise", allow_zero=True)
+    if noise >= 1.0:
+        raise ConfigError(f"simulation.noise: expected a fraction in [0, 1), found {noise:g}")
+    window = _number(sec, "window") if sec.get("window") is not None else None
+    if window is not None and window > duration:
+        raise ConfigError(f"simulation.window: expected at most simulation.duration = {duration:g}, found {window:g}")
+    ratio = coupling.tau / step
+    if not math.isfinite(ratio) or abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
+        raise ConfigError(
+            f"simulation.step: expected a step that divides coupling.tau = {coupling.tau:g}, found {step:g}"
+        )
+    simulation = SimulationSpec(
+        duration=duration,
+        step=step,
+        noise=noise,
+        seed=_integer(sec, "seed", 0),
+        window=window,
+    )
+
+    sec = secs["certify"]
+    sec.refuse_unknown({"method", "order", "epsilon"})
+    method = _choice(sec, "method", METHODS)
+    order = _integer(sec, "order", 0)
+    epsilon = _number(sec, "epsilon")
+    if epsilon < 1e-9:
+        raise ConfigError(f"certify.epsilon: expected at least 1e-9 (well above solver tolerance), found {epsilon:g}")
+    certify = CertifySpec(method=method, order=order, epsilon=epsilon)
+
+    return Config(
+        robot=robot,
+        network=network,
+        coupling=coupling,
+        controller=controller,
+        trajectory=trajectory,
+        simulation=simulation,
+        certify=certify,
+        source=source,
+    )

@@ -1,0 +1,91 @@
+"""Graph matrices and the exact split of the network into independent modes (DESIGN §4).
+
+Where the coupling matrices :math:`K_0, K_1` of :math:`\\xi = K_0\\eta + K_1\\eta(t-\\tau)` commute
+(always for ``symmetric``, whose only matrix is the Laplacian; for ``paper`` and ``compensated`` on
+regular graphs, where :math:`D = dI`), one orthogonal eigenbasis diagonalises both and the
+:math:`2p`-state network of each joint splits into :math:`p` independent two-state systems. Otherwise
+there is no such split and the full network system is certified as one LMI.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from stability.closed_loop import DelaySystem, NetworkLoop, assemble
+
+__all__ = ["Mode", "degree_matrix", "laplacian", "modal_systems", "modes_commute"]
+
+# Golden-ratio weight: any combination K0 + φ K1 with irrational φ separates eigenvalues that K0 and
+# K1 do not both share, so its eigenvectors diagonalise both when they commute.
+_PHI = (1.0 + 5.0**0.5) / 2.0
+
+
+def degree_matrix(adjacency: np.ndarray) -> np.ndarray:
+    """:math:`D = \\operatorname{diag}(\\sum_j a_{ij})`."""
+    return np.diag(np.asarray(adjacency, dtype=float).sum(axis=1))
+
+
+def laplacian(adjacency: np.ndarray) -> np.ndarray:
+    """:math:`L = D - A`."""
+    a = np.asarray(adjacency, dtype=float)
+    return degree_matrix(a) - a
+
+
+def _scale(*ms: np.ndarray) -> float:
+    return max(1.0, *(float(np.max(np.abs(m))) for m in ms))
+
+
+def modes_commute(loop: NetworkLoop, tol: float = 1e-10) -> bool:
+    """True when the per-mode split is exact: :math:`K_0 K_1 = K_1 K_0`."""
+    K0, K1 = loop.coupling_now, loop.coupling_delayed
+    return bool(np.max(np.abs(K0 @ K1 - K1 @ K0), initial=0.0) <= tol * _scale(K0, K1) ** 2)
+
+
+@dataclass(frozen=True)
+class Mode:
+    """One independent mode of one joint: ``ξ = k0 η + k1 η(t−τ)`` in the mode's coordinates."""
+
+    joint: int
+    k0: float
+    k1: float
+    multiplicity: int
+    system: DelaySystem
+
+    @property
+    def label(self) -> str:
+        return f"joint {self.joint + 1}, mode k0={self.k0:.6g}, k1={self.k1:.6g} (x{self.multiplicity})"
+
+
+def modal_systems(loop: NetworkLoop, tol: float = 1e-9) -> list[Mode] | None:
+    """The distinct per-mode systems of every joint, or ``None`` where no exact split exists.
+
+    Modes with equal ``(k0, k1)`` (to ``tol``, relative) are merged and counted in ``multiplicity``.
+    """
+    if not modes_commute(loop):
+        return None
+    K0, K1 = loop.coupling_now, loop.coupling_delayed
+    _, V = np.linalg.eigh(K0 + _PHI * K1)
+    d0 = V.T @ K0 @ V
+    d1 = V.T @ K1 @ V
+    scale = _scale(K0, K1)
+    off = max(np.max(np.abs(d0 - np.diag(np.diag(d0)))), np.max(np.abs(d1 - np.diag(np.diag(d1)))))
+    if off > 1e-8 * scale:
+        return None
+    pairs: list[tuple[float, float, int]] = []
+    for a, b in zip(np.diag(d0), np.diag(d1), strict=True):
+        a = 0.0 if abs(a) <= tol * scale else float(a)
+        b = 0.0 if abs(b) <= tol * scale else float(b)
+        for idx, (pa, pb, count) in enumerate(pairs):
+            if abs(pa - a) <= tol * scale and abs(pb - b) <= tol * scale:
+                pairs[idx] = (pa, pb, count + 1)
+                break
+        else:
+            pairs.append((a, b, 1))
+    modes = []
+    for joint, (lam, l0) in enumerate(zip(loop.lam, loop.lambda0, strict=True)):
+        for a, b, count in pairs:
+            system = assemble(np.array([[l0 * a]]), np.array([[l0 * b]]), lam)
+            modes.append(Mode(joint=joint, k0=l0 * a, k1=l0 * b, multiplicity=count, system=system))
+    return modes
