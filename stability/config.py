@@ -308,7 +308,8 @@ def _number(sec: _Section, key: str, *, allow_zero: bool = False) -> float:
 
 def _real(sec: _Section, key: str) -> float:
     value = sec.get(key)
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(float(min(max(value, -1e309), 1e309))):
+    finite = isinstance(value, (int, float)) and not isinstance(value, bool) and abs(value) <= 1.7e308
+    if not finite or not math.isfinite(value):
         raise ConfigError(f"{sec.key(key)}: expected a finite number, found {value!r}")
     return float(value)
 

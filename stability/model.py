@@ -283,7 +283,7 @@ class ManipulatorModel:
         return ModelChecks(
             symmetric=check_symmetry(self.M),
             skew_symmetric=check_skew_symmetry(self.M, self.C, self.q, self.dq),
-            positive_definite=check_positive_definite(lo),
+            positive_definite=check_positive_definite(lo, hi),
             m_min=lo,
             m_max=hi,
             argmin=argmin,
@@ -307,9 +307,13 @@ def check_skew_symmetry(
     )
 
 
-def check_positive_definite(m_min: float) -> bool:
-    """M ≻ 0 over the joint space iff its smallest eigenvalue there is positive."""
-    return bool(np.isfinite(m_min) and m_min > 0.0)
+def check_positive_definite(m_min: float, m_max: float = 0.0) -> bool:
+    """M ≻ 0 over the joint space iff its smallest eigenvalue there is positive.
+
+    Positive beyond rounding: an eigenvalue below ``1e-12 * m_max`` is indistinguishable from 0
+    in double precision (eigvalsh is accurate to ~n·eps·‖M‖), so a singular M does not pass.
+    """
+    return bool(np.isfinite(m_min) and m_min > 1e-12 * max(m_max, 0.0))
 
 
 def inertia_bounds(

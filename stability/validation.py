@@ -68,6 +68,8 @@ def as_vector(name: str, value: Any, length: int | None = None, *, positive: boo
     """Return ``value`` as a finite 1-D float array of the given length, or raise naming ``name``."""
     if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)):
         raise ConfigError(f"{name}: expected a list of numbers, found {_describe(value)}")
+    if value.dtype == bool if isinstance(value, np.ndarray) else any(isinstance(v, (bool, np.bool_)) for v in value):
+        raise ConfigError(f"{name}: expected a list of numbers, found booleans in {_describe(value)}")
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError, OverflowError):
