@@ -1,0 +1,527 @@
+r"""LMI certificates for :math:`\dot x = A x + B x(t-\tau)` (cvxpy + Clarabel), re-checked in NumPy.
+
+Formulation
+-----------
+The conditions of an :class:`~stability.lkf.LMITemplate` are homogeneous (linear) in the
+decision matrices, so a strict LMI only means something after the scale is fixed. We solve
+
+.. math::
+
+    \max_{x,\,t}\ t \quad\text{s.t.}\quad X_c(x) \preceq -t I\ (c:\ \prec 0),\qquad
+    X_c(x) \succeq t I\ (c:\ \succ 0),\qquad
+    \sum_{c:\ \succ 0} \operatorname{tr} X_c(x) = \sum_{c:\ \succ 0} \dim X_c ,
+
+i.e. the positive-definite conditions have mean eigenvalue 1, and :math:`t^*` is the largest
+common eigenvalue margin achievable at that scale. The strict LMIs hold with margin
+:math:`\varepsilon` (``epsilon``, default ``1e-6``, two orders above Clarabel's default
+tolerance ``1e-8``) iff :math:`t^* \ge \varepsilon`.
+
+A result is **certified only if** the matrices returned by the solver, symmetrised, give for
+*every* condition a NumPy :func:`numpy.linalg.eigvalsh` margin (smallest eigenvalue of
+:math:`-X` for :math:`X \prec 0`, of :math:`X` for :math:`X \succ 0`) of at least
+:math:`\varepsilon (1 - 10^{-3})`, whatever status the solver reported. The condition
+matrices are rebuilt for the re-check by direct block products, not through the vectorised
+map used to pose the problem.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import cvxpy as cp
+import numpy as np
+
+from stability import lkf
+from stability.exceptions import ConfigError
+from stability.validation import as_matrix, positive_float
+
+__all__ = [
+    "CERTIFIED",
+    "INCONCLUSIVE",
+    "NOT_CERTIFIED",
+    "LMIResult",
+    "TauSearch",
+    "certify_lmi",
+    "condition_margins",
+    "max_certified_tau",
+    "recheck",
+]
+
+CERTIFIED = "certified"
+NOT_CERTIFIED = "not certified"
+INCONCLUSIVE = "inconclusive"
+
+#: Fraction of ``epsilon`` the NumPy re-check must find (leaves room for solver round-off).
+RECHECK_FRACTION = 1.0 - 1e-3
+#: Problems whose dense parameter data exceed this many numbers are rebuilt per call
+#: with constant (sparse) data instead of cvxpy parameters.
+_DPP_LIMIT = 400_000
+
+_METHODS = ("bessel-legendre", "jensen", "wirtinger", "delay-independent")
+DEFAULT_ORDER = 3
+
+
+@dataclass(frozen=True)
+class LMIResult:
+    """Outcome of :func:`certify_lmi`, with its evidence.
+
+    Attributes
+    ----------
+    verdict
+        ``"certified"``, ``"not certified"`` or ``"inconclusive"``.
+    reason
+        Why, in words, including the solver's own status text.
+    status
+        Solver status string (cvxpy's), or ``"error"``.
+    matrices
+        Decision matrices returned by the solver (name → array), empty if none.
+    min_eigenvalues
+        Condition name → NumPy margin (min eigenvalue of ``-X`` for ``X ≺ 0``, of ``X`` for ``X ≻ 0``).
+    margin_required
+        ``epsilon``.
+    solve_time
+        Wall time of the whole certificate (s).
+    method, order, tau
+        What was certified.
+    optimal_margin
+        The solver's :math:`t^*` (``nan`` when not available).
+    solver
+        Name of the solver that produced the matrices.
+    """
+
+    verdict: str
+    reason: str
+    status: str
+    matrices: dict[str, np.ndarray]
+    min_eigenvalues: dict[str, float]
+    margin_required: float
+    solve_time: float
+    method: str
+    order: int | None
+    tau: float
+    optimal_margin: float = math.nan
+    solver: str = "CLARABEL"
+
+    @property
+    def certified(self) -> bool:
+        """``verdict == "certified"``."""
+        return self.verdict == CERTIFIED
+
+
+@dataclass(frozen=True)
+class TauSearch:
+    """Outcome of :func:`max_certified_tau`.
+
+    ``tau_max`` is a delay at which the LMI was itself certified (re-check included), or
+    ``0.0`` if none was, or ``inf`` for the delay-independent certificate. ``results`` holds
+    the results at the bracket ends (certified end first).
+    """
+
+    tau_max: float
+    iterations: int
+    results: tuple[LMIResult, ...]
+    tol: float
+    method: str
+    order: int | None
+    note: str = ""
+
+
+# --------------------------------------------------------------------------- problem cache
+
+
+@dataclass
+class _Bundle:
+    compiled: lkf.CompiledTemplate
+    size: int
+    dpp: bool
+    m: int
+    dims: list[int]
+    senses: list[str]
+    problem: cp.Problem | None = None
+    x: cp.Variable | None = None
+    t: cp.Variable | None = None
+    g_params: list[cp.Parameter] = field(default_factory=list)
+    h_param: cp.Parameter | None = None
+    prepared_key: bytes | None = None
+    prepared: Any = None
+
+    def prepare(self, a: np.ndarray, b: np.ndarray) -> Any:
+        key = a.tobytes() + b.tobytes()
+        if key != self.prepared_key:
+            self.prepared = self.compiled.prepare({"A": a, "B": b})
+            self.prepared_key = key
+        return self.prepared
+
+
+_BUNDLES: dict[tuple[str, int | None, int], _Bundle] = {}
+
+
+def _normalise_method(method: str, order: int | None) -> tuple[str, int | None]:
+    if method not in _METHODS:
+        raise ConfigError(f"method: expected one of {list(_METHODS)}, found {method!r}")
+    if method == "delay-independent":
+        if order is not None:
+            raise ConfigError(f"order: expected None for method 'delay-independent', found {order!r}")
+        return method, None
+    fixed = {"jensen": 0, "wirtinger": 1}
+    if method in fixed:
+        if order is not None and order != fixed[method]:
+            raise ConfigError(f"order: expected {fixed[method]} or None for method {method!r}, found {order!r}")
+        return "bessel-legendre", fixed[method]
+    if order is None:
+        order = DEFAULT_ORDER
+    if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 0:
+        raise ConfigError(f"order: expected an integer >= 0, found {order!r}")
+    return "bessel-legendre", int(order)
+
+
+def _constraints(bundle: _Bundle, maps: list[Any], h: Any) -> tuple[list[cp.Constraint], cp.Variable, cp.Variable]:
+    x = cp.Variable(bundle.m, name="x")
+    t = cp.Variable(name="t")
+    cons: list[cp.Constraint] = []
+    total = 0
+    for g, k, sense in zip(maps, bundle.dims, bundle.senses, strict=True):
+        mat = cp.reshape(g @ x, (k, k), order="F")
+        if sense == lkf.NEGATIVE:
+            cons.append(-mat - t * np.eye(k) >> 0)
+        else:
+            cons.append(mat - t * np.eye(k) >> 0)
+            total += k
+    cons.append(h @ x == total)
+    return cons, x, t
+
+
+def _bundle(method: str, order: int | None, size: int) -> _Bundle:
+    key = (method, order, size)
+    if key in _BUNDLES:
+        return _BUNDLES[key]
+    comp = lkf.compiled(method, order)
+    m = comp.num_variables(size)
+    dims = [c.nblocks * size for c in comp.conditions]
+    senses = [c.sense for c in comp.conditions]
+    dpp = sum(k * k for k in dims) * m <= _DPP_LIMIT
+    bundle = _Bundle(comp, size, dpp, m, dims, senses)
+    if dpp:
+        bundle.g_params = [cp.Parameter((k * k, m)) for k in dims]
+        bundle.h_param = cp.Parameter(m)
+        cons, bundle.x, bundle.t = _constraints(bundle, bundle.g_params, bundle.h_param)
+        bundle.problem = cp.Problem(cp.Maximize(bundle.t), cons)
+    _BUNDLES[key] = bundle
+    return bundle
+
+
+def _trace_row(g: np.ndarray, k: int) -> np.ndarray:
+    return g[np.arange(k) * (k + 1)].sum(axis=0)
+
+
+def _load(bundle: _Bundle, a: np.ndarray, b: np.ndarray, tau_value: float) -> cp.Problem:
+    maps = bundle.prepare(a, b).maps({"tau": tau_value})
+    h = np.zeros(bundle.m)
+    for g, k, sense in zip(maps, bundle.dims, bundle.senses, strict=True):
+        if sense == lkf.POSITIVE:
+            h += _trace_row(g, k)
+    if bundle.dpp:
+        for p, g in zip(bundle.g_params, maps, strict=True):
+            p.value = g
+        bundle.h_param.value = h
+        return bundle.problem
+    import scipy.sparse as sps
+
+    cons, bundle.x, bundle.t = _constraints(bundle, [sps.csr_matrix(g) for g in maps], h)
+    return cp.Problem(cp.Maximize(bundle.t), cons)
+
+
+@dataclass(frozen=True)
+class _Solved:
+    status: str
+    x: np.ndarray | None
+    t: float
+    words: str
+    solver: str
+
+
+def _solve(problem: cp.Problem, bundle: _Bundle, solver: str) -> _Solved:
+    """Run the solver; every failure becomes a status with the solver's words (no exception)."""
+    try:
+        problem.solve(solver=solver)
+    except cp.error.SolverError as exc:
+        return _Solved("error", None, math.nan, f"cvxpy SolverError: {exc}", solver)
+    except (ValueError, ArithmeticError, RuntimeError) as exc:  # clarabel raises these from Rust
+        return _Solved("error", None, math.nan, f"{type(exc).__name__} from {solver}: {exc}", solver)
+    status = str(problem.status)
+    x = None if bundle.x.value is None else np.array(bundle.x.value, dtype=float)
+    t = math.nan if bundle.t.value is None else float(bundle.t.value)
+    stats = problem.solver_stats
+    extra = getattr(stats, "extra_stats", None)
+    raw = getattr(extra, "status", None) if extra is not None else None
+    words = f"{solver} status {status}" + (f" ({raw})" if raw is not None else "")
+    if stats is not None and stats.num_iters is not None:
+        words += f" after {stats.num_iters} iterations"
+    return _Solved(status, x, t, words, solver)
+
+
+# --------------------------------------------------------------------------- re-check
+
+
+def _compiled_for(obj: Any) -> lkf.CompiledTemplate:
+    if isinstance(obj, lkf.CompiledTemplate):
+        return obj
+    if isinstance(obj, lkf.LMITemplate):
+        return lkf.compile_template(obj) if obj.method == "custom" else lkf.compiled(*_method_key(obj))
+    if isinstance(obj, LMIResult):
+        return lkf.compiled(*_normalise_method(obj.method, obj.order))
+    raise ConfigError(f"template_or_result: expected an LMITemplate, CompiledTemplate or LMIResult, found {obj!r}")
+
+
+def _method_key(t: lkf.LMITemplate) -> tuple[str, int | None]:
+    return ("delay-independent", None) if t.method == "delay-independent" else ("bessel-legendre", t.order)
+
+
+def condition_margins(
+    template_or_result: Any, A: Any, B: Any, tau: float, matrices: Mapping[str, Any]
+) -> dict[str, float]:
+    r"""NumPy margin of every condition.
+
+    The margin is :math:`\lambda_{\min}(-X)` for ``X ≺ 0`` and :math:`\lambda_{\min}(X)` for ``X ≻ 0``.
+
+    The condition matrices are rebuilt from ``matrices`` by direct block products and
+    symmetrised before :func:`numpy.linalg.eigvalsh`.
+    """
+    comp = _compiled_for(template_or_result)
+    a = as_matrix("A", A, square=True)
+    b = as_matrix("B", B, shape=a.shape)
+    tau_value = positive_float("tau", tau)
+    size = a.shape[0]
+    mats = {}
+    for spec in comp.template.decision:
+        if spec.name not in matrices:
+            raise ConfigError(f"matrices: expected a matrix named {spec.name!r}, found {sorted(matrices)}")
+        mats[spec.name] = as_matrix(f"matrices[{spec.name!r}]", matrices[spec.name], spec.shape(size))
+    values = comp.evaluate({"A": a, "B": b}, {"tau": tau_value}, mats)
+    out = {}
+    for cond in comp.conditions:
+        x = values[cond.name]
+        x = 0.5 * (x + x.T)
+        ev = np.linalg.eigvalsh(-x if cond.sense == lkf.NEGATIVE else x)
+        out[cond.name] = float(ev[0])
+    return out
+
+
+def recheck(
+    template_or_result: Any, A: Any, B: Any, tau: float, matrices: Mapping[str, Any], epsilon: float
+) -> dict[str, float]:
+    r"""Independent re-check: condition name → slack :math:`\text{margin} - \varepsilon(1 - 10^{-3})`.
+
+    The certificate is accepted only if every slack is ``>= 0``; see :func:`condition_margins`.
+    """
+    eps = positive_float("epsilon", epsilon)
+    need = eps * RECHECK_FRACTION
+    return {k: v - need for k, v in condition_margins(template_or_result, A, B, tau, matrices).items()}
+
+
+# --------------------------------------------------------------------------- public API
+
+
+def certify_lmi(
+    A: Any,
+    B: Any,
+    tau: float,
+    *,
+    method: str = "bessel-legendre",
+    order: int | None = None,
+    epsilon: float = 1e-6,
+    solvers: tuple[str, ...] = ("CLARABEL",),
+) -> LMIResult:
+    r"""Try to certify :math:`\dot x = Ax + Bx(t-\tau)` stable at delay ``tau`` by an LK LMI.
+
+    Parameters
+    ----------
+    A, B
+        Real ``n × n`` matrices (anything :func:`numpy.asarray` accepts).
+    tau
+        Delay ``> 0``.
+    method
+        ``"bessel-legendre"`` (order ``order``, default 3), ``"jensen"`` (order 0),
+        ``"wirtinger"`` (order 1) or ``"delay-independent"``.
+    epsilon
+        Required eigenvalue margin at the normalisation of the module docstring.
+    solvers
+        Solvers tried in turn while the verdict is ``"inconclusive"`` (e.g.
+        ``("CLARABEL", "SCS")``); each answer goes through the same NumPy re-check.
+
+    Returns
+    -------
+    LMIResult
+        ``"certified"`` only after the NumPy re-check of every condition.
+    """
+    start = time.perf_counter()
+    a = as_matrix("A", A, square=True)
+    b = as_matrix("B", B, shape=a.shape)
+    tau_value = positive_float("tau", tau)
+    eps = positive_float("epsilon", epsilon)
+    key_method, key_order = _normalise_method(method, order)
+    label_order = key_order
+    if not solvers:
+        raise ConfigError("solvers: expected at least one solver name, found an empty tuple")
+    bundle = _bundle(key_method, key_order, a.shape[0])
+    problem = _load(bundle, a, b, tau_value)
+    for solver in solvers:
+        result = _judge(_solve(problem, bundle, solver), bundle, a, b, tau_value, eps, method, label_order, start)
+        if result.verdict != INCONCLUSIVE:
+            break
+    return result
+
+
+def _judge(
+    solved: _Solved,
+    bundle: _Bundle,
+    a: np.ndarray,
+    b: np.ndarray,
+    tau_value: float,
+    eps: float,
+    method: str,
+    order: int | None,
+    start: float,
+) -> LMIResult:
+    need = eps * RECHECK_FRACTION
+    matrices: dict[str, np.ndarray] = {}
+    margins: dict[str, float] = {}
+    if solved.x is not None and np.all(np.isfinite(solved.x)) and solved.x.shape == (bundle.m,):
+        matrices = bundle.compiled.unpack(solved.x, bundle.size)
+        margins = condition_margins(bundle.compiled, a, b, tau_value, matrices)
+    failing = {k: v for k, v in margins.items() if not v >= need}
+    status = solved.status
+
+    def done(verdict: str, reason: str) -> LMIResult:
+        return LMIResult(
+            verdict=verdict,
+            reason=reason,
+            status=status,
+            matrices=matrices,
+            min_eigenvalues=margins,
+            margin_required=eps,
+            solve_time=time.perf_counter() - start,
+            method=method,
+            order=order,
+            tau=tau_value,
+            optimal_margin=solved.t,
+            solver=solved.solver,
+        )
+
+    def listing(d: Mapping[str, float]) -> str:
+        return ", ".join(f"{k}: {v:.3e}" for k, v in d.items())
+
+    if status == cp.OPTIMAL:
+        if margins and not failing:
+            return done(
+                CERTIFIED,
+                f"{solved.words}; NumPy re-check: every condition has margin >= {need:.3e} ({listing(margins)})",
+            )
+        if not margins:
+            return done(INCONCLUSIVE, f"{solved.words} but no usable matrices were returned")
+        if solved.t < eps:
+            worst = min(margins, key=margins.get)
+            return done(
+                NOT_CERTIFIED,
+                f"LMI infeasible for this τ with margin ε={eps:.1e}: best achievable margin"
+                f" t*={solved.t:.3e} < ε (binding condition {worst!r}); {solved.words}",
+            )
+        return done(
+            INCONCLUSIVE,
+            f"{solved.words} with t*={solved.t:.3e}, but the NumPy re-check fails: {listing(failing)}"
+            f" (required {need:.3e})",
+        )
+    if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
+        return done(NOT_CERTIFIED, f"LMI infeasible for this τ: {solved.words}")
+    extra = f"; re-check margins {listing(margins)}" if margins else ""
+    return done(INCONCLUSIVE, f"{solved.words}{extra}")
+
+
+def max_certified_tau(
+    A: Any,
+    B: Any,
+    *,
+    method: str = "bessel-legendre",
+    order: int | None = None,
+    epsilon: float = 1e-6,
+    tol: float = 1e-4,
+    tau_hi: float | None = None,
+) -> TauSearch:
+    r"""Largest delay certified by ``method``: growth phase, then bisection to width ``tol``.
+
+    Growth starts at :math:`\tau_0 = 1/(1 + \|A\|_2 + \|B\|_2)` and doubles until the LMI is not
+    certified (or ``tau_hi`` is reached); if :math:`\tau_0` is not certified the start shrinks
+    by 10 down to :math:`10^{-6}\tau_0`. The bracket ``[lo, hi]`` is then bisected until
+    ``hi - lo <= tol`` (absolute). ``inconclusive`` counts as not certified. The returned
+    ``tau_max`` is the certified end ``lo`` — never the unverified ``hi``. Bisection assumes
+    the certified set is an interval ``(0, τ_LMI]``.
+
+    The delay-independent certificate does not depend on ``τ``: certified at ``τ = 1`` gives
+    ``tau_max = inf``.
+    """
+    a = as_matrix("A", A, square=True)
+    b = as_matrix("B", B, shape=a.shape)
+    tol = positive_float("tol", tol)
+    eps = positive_float("epsilon", epsilon)
+    cap = None if tau_hi is None else positive_float("tau_hi", tau_hi)
+    _normalise_method(method, order)
+    kw = {"method": method, "order": order, "epsilon": eps}
+    label_order = _normalise_method(method, order)[1]
+    hurwitz = bool(np.max(np.linalg.eigvals(a + b).real) < 0)
+
+    def run(t: float) -> LMIResult:
+        return certify_lmi(a, b, t, **kw)
+
+    if method == "delay-independent":
+        r = run(1.0 if cap is None else cap)
+        if r.certified:
+            return TauSearch(math.inf, 1, (r,), tol, method, label_order, "certificate independent of τ")
+        return TauSearch(0.0, 1, (r,), tol, method, label_order, f"not certified: {r.reason}")
+
+    iters = 0
+    tau0 = 1.0 / (1.0 + np.linalg.norm(a, 2) + np.linalg.norm(b, 2))
+    if cap is not None:
+        tau0 = min(tau0, cap)
+    lo_res: LMIResult | None = None
+    hi_res: LMIResult | None = None
+    t = tau0
+    while t >= 1e-6 * tau0:
+        iters += 1
+        r = run(t)
+        if r.certified:
+            lo_res = r
+            break
+        hi_res = r
+        t /= 10.0
+    if lo_res is None:
+        note = f"not certified at any τ down to {t * 10:.1e}; A + B is {'' if hurwitz else 'not '}Hurwitz"
+        return TauSearch(0.0, iters, tuple(x for x in (hi_res,) if x is not None), tol, method, label_order, note)
+    if hi_res is None:
+        # growth phase
+        t = lo_res.tau
+        limit = cap if cap is not None else 1e6 * tau0
+        while True:
+            t_next = min(2.0 * t, limit)
+            iters += 1
+            r = run(t_next)
+            if not r.certified:
+                hi_res = r
+                break
+            lo_res = r
+            t = t_next
+            if t_next >= limit:
+                why = "tau_hi" if cap is not None else f"the search limit {limit:.3g}"
+                return TauSearch(t_next, iters, (lo_res,), tol, method, label_order, f"certified up to {why}")
+    while hi_res.tau - lo_res.tau > tol:
+        iters += 1
+        mid = 0.5 * (lo_res.tau + hi_res.tau)
+        r = run(mid)
+        if r.certified:
+            lo_res = r
+        else:
+            hi_res = r
+    return TauSearch(lo_res.tau, iters, (lo_res, hi_res), tol, method, label_order, "bisection")
