@@ -105,6 +105,43 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--latex", action="store_true", help="print the symbolic matrices as LaTeX")
 
     p = sub.add_parser(
+        "certify",
+        help="certificate for a gain set and delay (LMI + exact roots)",
+        formatter_class=raw,
+        epilog=(
+            "examples:\n"
+            "  stability certify                                  # the paper's configuration\n"
+            "  stability certify --protocol symmetric --tau 0.5 --method wirtinger\n"
+            "  stability certify study.toml --json > certificate.json"
+        ),
+    )
+    _add_common(p)
+    p.add_argument("--tau", type=_nonneg_float("--tau"), help="delay (s) to certify (default: coupling.tau)")
+    p.add_argument("--protocol", choices=("paper", "compensated", "symmetric"), help="coupling law")
+    p.add_argument(
+        "--method", choices=("delay-independent", "jensen", "wirtinger", "bessel-legendre"), help="LK functional"
+    )
+    p.add_argument("--order", type=int, help="Bessel-Legendre order N (>= 0)")
+    p.add_argument("--route", choices=("auto", "modes", "monolithic"), default="auto",
+                   help="per-mode split (where exact) or one LMI for the whole network")
+
+    p = sub.add_parser(
+        "margin",
+        help="exact delay margin and intervals, and the largest delay each LMI certifies",
+        formatter_class=raw,
+        epilog=(
+            "examples:\n"
+            "  stability margin --protocol symmetric\n"
+            "  stability margin --A '[[-2,0],[0,-0.9]]' --B '[[-1,0],[-1,-1]]'   # exact 6.17258"
+        ),
+    )
+    _add_common(p)
+    p.add_argument("--A", type=_json_matrix("--A"), help="JSON matrix A of dx/dt = A x + B x(t - tau)")
+    p.add_argument("--B", type=_json_matrix("--B"), help="JSON matrix B (same shape as --A)")
+    p.add_argument("--protocol", choices=("paper", "compensated", "symmetric"), help="coupling law")
+    p.add_argument("--max-order", type=int, default=4, help="highest Bessel-Legendre order compared (default 4)")
+
+    p = sub.add_parser(
         "config",
         help="print the built-in paper configuration (TOML) to copy and edit",
         formatter_class=raw,
@@ -203,8 +240,101 @@ def _print_model(model: Any, out: dict[str, Any], *, latex: bool) -> None:
     print(f"eigenvalues of M over the joint space: m_min = {b['m_min']:.6g}, m_max = {b['m_max']:.6g}")
 
 
+def _fmt(x: Any, digits: int = 6) -> str:
+    if x is None:
+        return "none"
+    if isinstance(x, str):
+        return x
+    return f"{x:.{digits}g}"
+
+
+def _cmd_certify(args: argparse.Namespace) -> int:
+    from stability.certify import CERTIFIED, certify
+
+    cfg = _load(args)
+    if args.order is not None and args.order < 0:
+        raise ConfigError(f"--order: expected a whole number >= 0, found {args.order}")
+    cert = certify(cfg, tau=args.tau, protocol=args.protocol, method=args.method, order=args.order, route=args.route)
+    data = cert.to_dict()
+    if args.json:
+        _print_json(data)
+    else:
+        _print_certificate(data)
+    return 0 if cert.verdict == CERTIFIED else 1
+
+
+def _print_certificate(d: dict[str, Any]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console(highlight=False, width=None if sys.stdout.isatty() else 160)
+    colour = {"certified": "green", "not certified": "red", "inconclusive": "yellow"}[d["verdict"]]
+    order = "" if d["order"] is None else f" (order {d['order']})"
+    console.print(f"[bold {colour}]{d['verdict'].upper()}[/]  protocol {d['protocol']}, τ = {d['tau']:g} s, "
+                  f"method {d['method']}{order}, route {d['route']}")
+    console.print(f"reason: {d['reason']}")
+    ratio = "none" if d["ratio"] is None else f"{d['ratio']:.4f}"
+    console.print(f"largest τ the LMI certifies: {_fmt(d['tau_max_lmi'])} s; exact delay margin: "
+                  f"{_fmt(d['tau_exact'])} s; ratio {ratio}")
+    table = Table(title="delayed subsystem, part by part")
+    for col in ("part", "LMI at τ", "exact at τ", "rightmost root", "τ_max LMI", "τ exact"):
+        table.add_column(col)
+    for p in d["parts"]:
+        root = p["rightmost_root"]
+        root_txt = "none" if root is None else f"{root[0]:.4g}{root[1]:+.4g}j"
+        if p["zero_roots"]:
+            root_txt += f" (+{p['zero_roots']} at 0)"
+        table.add_row(p["label"], str(p["lmi_verdict"]), p["exact_verdict"], root_txt,
+                      _fmt(p["tau_max_lmi"]), _fmt(p["tau_exact"]))
+    console.print(table)
+    console.print(f"sliding subsystem: {d['sliding']['verdict']} ({d['sliding']['reason']})")
+    console.print(f"solve time {d['solve_time']:.2f} s")
+
+
+def _cmd_margin(args: argparse.Namespace) -> int:
+    from stability.certify import STUDY_METHODS, margin_study, network_parts
+    from stability.closed_loop import DelaySystem
+
+    if (args.A is None) != (args.B is None):
+        raise ConfigError("--A/--B: expected both matrices of dx/dt = A x + B x(t - tau), found only one")
+    if args.max_order < 0:
+        raise ConfigError(f"--max-order: expected a whole number >= 0, found {args.max_order}")
+    methods = tuple(m for m in STUDY_METHODS if m[1] is None or m[1] <= args.max_order)
+    if args.A is not None:
+        if args.config is not None:
+            raise ConfigError("--A/--B: expected either a configuration or --A/--B, found both")
+        if args.A.shape != args.B.shape:
+            raise ConfigError(f"--B: expected shape {args.A.shape} to match --A, found {args.B.shape}")
+        systems = [DelaySystem(args.A, args.B, tuple(f"x[{i}]" for i in range(args.A.shape[0])))]
+        labels: tuple[str, ...] = ("dx/dt = A x + B x(t - tau)",)
+        eps = 1e-6
+    else:
+        cfg = _load(args)
+        _, parts = network_parts(cfg, protocol=args.protocol)
+        systems = [s for _, s, _ in parts]
+        labels = tuple(label for label, _, _ in parts)
+        eps = cfg.certify.epsilon
+    study = margin_study(systems, methods=methods, epsilon=eps, labels=labels)
+    data = study.to_dict()
+    if args.json:
+        _print_json(data)
+    else:
+        ex = data["exact"]
+        note = f" ({ex['zero_roots']} structural zero root(s): marginal, not asymptotically stable)" if ex["marginal"] else ""
+        print(f"exact delay margin: {_fmt(ex['margin'])}{note}")
+        print("stability intervals in τ: " + (", ".join(f"[{_fmt(lo)}, {_fmt(hi)})" for lo, hi in ex["intervals"]) or "none"))
+        print(f"{'method':<20} {'order':>5} {'τ_max':>12} {'ratio':>10}")
+        for row in data["lmi"]:
+            ratio = "-" if row["ratio"] is None else f"{row['ratio']:.6f}"
+            order = "-" if row["order"] is None else str(row["order"])
+            print(f"{row['method']:<20} {order:>5} {_fmt(row['tau_max']):>12} {ratio:>10}")
+    return 0
+
+
 _COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
+    "certify": _cmd_certify,
     "config": _cmd_config,
+    "margin": _cmd_margin,
     "model": _cmd_model,
 }
 

@@ -1,0 +1,543 @@
+"""The verdict for a configured network: sliding subsystem plus delayed subsystem (DESIGN §4–§6).
+
+The loop is a cascade: the sliding variables :math:`Z = (s, \\sigma)` obey their own switched
+dynamics (certified by a Lyapunov LMI in :math:`L_z`), and they drive the delayed error system
+:math:`\\dot x = A_0 x + A_1 x(t-\\tau) + (\\text{terms in } s)`. Both must be certified. Each delayed
+part (a network mode, or the whole network of a joint where no exact split exists) gets
+
+* a Lyapunov–Krasovskii LMI certificate at the configured delay, re-checked in NumPy
+  (:mod:`stability.lmi`), and the largest delay that LMI certifies;
+* the exact answer from its characteristic roots (:mod:`stability.spectral`): the roots at the
+  configured delay and the exact delay margin.
+
+"certified" needs every LMI to be certified; the exact analysis is the referee: an LMI certificate
+contradicted by a root in the closed right half-plane is reported "inconclusive", loudly.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import cvxpy as cp
+import numpy as np
+
+from stability import lmi, spectral
+from stability.closed_loop import DelaySystem, NetworkLoop, network_loop, sliding_subsystem
+from stability.config import Config
+from stability.exceptions import ConfigError
+from stability.network import modal_systems
+
+__all__ = [
+    "CERTIFIED",
+    "INCONCLUSIVE",
+    "NOT_CERTIFIED",
+    "Certificate",
+    "PartCertificate",
+    "SlidingCertificate",
+    "certify",
+    "lyapunov_certificate",
+]
+
+CERTIFIED = "certified"
+NOT_CERTIFIED = "not certified"
+INCONCLUSIVE = "inconclusive"
+
+
+@dataclass(frozen=True)
+class SlidingCertificate:
+    r"""The sliding subsystem :math:`\dot Z = \Phi Z + \Gamma v`, :math:`v = -Q\,\mathrm{sign}(\Gamma^T L_z Z)`.
+
+    With :math:`V = Z^T L_z Z`, :math:`\dot V = Z^T(\Phi^T L_z + L_z\Phi)Z - 2\sum_k Q_k
+    |(\Gamma^T L_z Z)_k| < 0` for :math:`Z \ne 0` when :math:`L_z \succ 0`,
+    :math:`\Phi^T L_z + L_z \Phi \prec 0` and :math:`Q` is diagonal with positive entries. For the
+    classical SMC, :math:`V = \tfrac12 s^T s` gives :math:`\dot V = -\sum_k K_k |s_k|` (finite-time
+    reaching) when every :math:`K_k > 0`.
+    """
+
+    verdict: str
+    reason: str
+    matrices: dict[str, np.ndarray]
+    min_eigenvalues: dict[str, float]
+    solve_time: float
+
+
+@dataclass(frozen=True)
+class PartCertificate:
+    """Certificate of one delayed part: a network mode, or a joint's whole network."""
+
+    label: str
+    system: DelaySystem
+    multiplicity: int
+    lmi: lmi.LMIResult | None
+    exact: spectral.StabilityAt
+    margin: spectral.DelayMargin
+    tau_max_lmi: float
+
+    @property
+    def exact_margin(self) -> float | None:
+        """Exact delay margin, or ``None`` where the part is not asymptotically stable for any delay."""
+        if self.margin.marginal or not self.margin.stable_at_zero:
+            return None
+        return self.margin.margin
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """The verdict with its evidence (what :func:`certify` returns)."""
+
+    verdict: str
+    reason: str
+    protocol: str
+    tau: float
+    method: str
+    order: int | None
+    route: str
+    forced: bool
+    sliding: SlidingCertificate
+    parts: tuple[PartCertificate, ...]
+    tau_max_lmi: float
+    tau_exact: float | None
+    rightmost_root: complex
+    solve_time: float
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def ratio(self) -> float | None:
+        """:math:`\\tau_{LMI} / \\tau_{exact}` (``None`` when either is missing or infinite)."""
+        if self.tau_exact is None or not math.isfinite(self.tau_exact) or not math.isfinite(self.tau_max_lmi):
+            return None
+        return self.tau_max_lmi / self.tau_exact
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready evidence (``matrices`` of every part, keyed ``part/name``)."""
+        matrices: dict[str, Any] = {f"sliding/{k}": v.tolist() for k, v in self.sliding.matrices.items()}
+        mins: dict[str, float] = {f"sliding/{k}": v for k, v in self.sliding.min_eigenvalues.items()}
+        parts = []
+        for i, part in enumerate(self.parts):
+            tag = f"part{i}"
+            if part.lmi is not None:
+                matrices.update({f"{tag}/{k}": v.tolist() for k, v in part.lmi.matrices.items()})
+                mins.update({f"{tag}/{k}": v for k, v in part.lmi.min_eigenvalues.items()})
+            parts.append(
+                {
+                    "id": tag,
+                    "label": part.label,
+                    "multiplicity": part.multiplicity,
+                    "A0": part.system.A0.tolist(),
+                    "A1": part.system.A1.tolist(),
+                    "note": part.system.note,
+                    "lmi_verdict": None if part.lmi is None else part.lmi.verdict,
+                    "lmi_reason": None if part.lmi is None else part.lmi.reason,
+                    "exact_verdict": part.exact.verdict,
+                    "rightmost_root": _pair(part.exact.rightmost),
+                    "zero_roots": part.exact.zero_root_multiplicity,
+                    "tau_max_lmi": _finite(part.tau_max_lmi),
+                    "tau_exact": _finite(part.exact_margin),
+                    "intervals": [[lo, _finite(hi)] for lo, hi in part.margin.intervals],
+                }
+            )
+        return {
+            "verdict": self.verdict,
+            "reason": self.reason,
+            "protocol": self.protocol,
+            "tau": self.tau,
+            "method": self.method,
+            "order": self.order,
+            "route": self.route,
+            "forced": self.forced,
+            "tau_max_lmi": _finite(self.tau_max_lmi),
+            "tau_exact": _finite(self.tau_exact),
+            "ratio": self.ratio,
+            "rightmost_root": _pair(self.rightmost_root),
+            "sliding": {"verdict": self.sliding.verdict, "reason": self.sliding.reason},
+            "parts": parts,
+            "matrices": matrices,
+            "min_eigenvalues": mins,
+            "solve_time": self.solve_time,
+            "timings": self.timings,
+        }
+
+
+def _finite(x: float | None) -> float | str | None:
+    """JSON has no infinity: an unbounded margin is written as the string "inf"."""
+    if x is None:
+        return None
+    return "inf" if math.isinf(x) else float(x)
+
+
+def _pair(z: complex) -> list[float] | None:
+    if z is None or not np.isfinite(complex(z)):
+        return None
+    return [float(np.real(z)), float(np.imag(z))]
+
+
+def lyapunov_certificate(A: np.ndarray, epsilon: float) -> tuple[str, str, dict[str, np.ndarray], dict[str, float]]:
+    r"""Certify :math:`\dot x = Ax` by a Lyapunov LMI, re-checked in NumPy.
+
+    Solves :math:`\max t` s.t. :math:`I \preceq P \preceq 10^4 I`, :math:`A^TP + PA \preceq -tI`,
+    :math:`t \le 1` (the bounds keep the margin meaningful; maximising it keeps the answer away from
+    the boundary). Returns ``(verdict, reason, matrices, margins)``; "certified" only when the NumPy
+    eigenvalues of the returned :math:`P` give :math:`\lambda_{\min}(P) \ge \tfrac12` and
+    :math:`\lambda_{\min}(-(A^TP + PA)) \ge \varepsilon(1 - 10^{-3})`, whatever the solver said.
+    """
+    n = A.shape[0]
+    P = cp.Variable((n, n), symmetric=True)
+    t = cp.Variable()
+    eye = np.eye(n)
+    cons = [P >> eye, P << 1e4 * eye, A.T @ P + P @ A << -t * eye, t <= 1.0]
+    prob = cp.Problem(cp.Maximize(t), cons)
+    try:
+        prob.solve(solver=cp.CLARABEL)
+    except cp.error.SolverError as exc:
+        return INCONCLUSIVE, f"Clarabel failed: {exc}", {}, {}
+    if P.value is None:
+        return INCONCLUSIVE, f"Lyapunov LMI: solver status {prob.status}", {}, {}
+    Pv = 0.5 * (P.value + P.value.T)
+    lyap = A.T @ Pv + Pv @ A
+    margins = {
+        "P ≻ 0": float(np.linalg.eigvalsh(Pv)[0]),
+        "-(AᵀP + PA) ≻ 0": float(np.linalg.eigvalsh(-0.5 * (lyap + lyap.T))[0]),
+    }
+    need = epsilon * lmi.RECHECK_FRACTION
+    if margins["P ≻ 0"] >= 0.5 and margins["-(AᵀP + PA) ≻ 0"] >= need:
+        return CERTIFIED, f"Lyapunov LMI certified (solver: {prob.status}; NumPy re-check passed)", {"P": Pv}, margins
+    if prob.status == cp.OPTIMAL and margins["-(AᵀP + PA) ≻ 0"] < 0:
+        return NOT_CERTIFIED, f"no Lyapunov matrix with margin ε exists (best margin {prob.value:.3g})", {"P": Pv}, margins
+    return INCONCLUSIVE, f"solver said {prob.status} but the NumPy re-check failed: {margins}", {"P": Pv}, margins
+
+
+def _certify_sliding(cfg: Config) -> SlidingCertificate:
+    start = time.perf_counter()
+    ctl = cfg.controller
+    if ctl.kind == "smc":
+        K = np.asarray(ctl.K)
+        ok = bool(np.all(K > 0))
+        return SlidingCertificate(
+            verdict=CERTIFIED if ok else NOT_CERTIFIED,
+            reason=(
+                "classical SMC: with ds/dt = -K sign(s), V = s's/2 decreases at the rate -sum_k K_k |s_k| "
+                f"(finite-time reaching) since min K = {K.min():g}" + (" > 0" if ok else " is not > 0")
+            ),
+            matrices={},
+            min_eigenvalues={"K": float(K.min())},
+            solve_time=time.perf_counter() - start,
+        )
+    sub = sliding_subsystem(ctl.mu)
+    verdict, reason, mats, margins = lyapunov_certificate(sub.Phi, cfg.certify.epsilon)
+    if verdict == CERTIFIED:
+        # The controller switches along Γᵀ Lz Z with its own Lz; the same argument needs that Lz.
+        lz = sub.Lz
+        check = sub.Phi.T @ lz + lz @ sub.Phi
+        margins["controller Lz ≻ 0"] = float(np.linalg.eigvalsh(lz)[0])
+        margins["-(ΦᵀLz + LzΦ) ≻ 0"] = float(np.linalg.eigvalsh(-0.5 * (check + check.T))[0])
+        q_min = float(min(ctl.Q))
+        margins["Q diagonal > 0"] = q_min
+        if min(margins["controller Lz ≻ 0"], margins["-(ΦᵀLz + LzΦ) ≻ 0"], q_min) <= 0:
+            verdict = NOT_CERTIFIED
+            reason = f"the controller's Lz or Q fails the sliding conditions: {margins}"
+        else:
+            reason = "sliding subsystem: " + reason + "; the controller's Lz and Q satisfy the same conditions"
+        mats["Lz"] = lz
+    return SlidingCertificate(verdict, reason, mats, margins, time.perf_counter() - start)
+
+
+def _parts(loop: NetworkLoop, route: str) -> tuple[str, list[tuple[str, DelaySystem, int]]]:
+    if route not in ("auto", "modes", "monolithic"):
+        raise ConfigError(f"route: expected one of auto, modes, monolithic, found {route!r}")
+    modes = None if route == "monolithic" else modal_systems(loop)
+    if modes is None:
+        if route == "modes":
+            raise ConfigError("route: 'modes' needs commuting coupling matrices (symmetric protocol or a regular graph)")
+        parts = [(f"joint {k + 1}, whole network", loop.joint_system(k), 1) for k in range(len(loop.lam))]
+        return "monolithic", parts
+    return "modes", [(m.label, m.system, m.multiplicity) for m in modes]
+
+
+def _system_key(system: DelaySystem) -> bytes:
+    return system.A0.tobytes() + system.A1.tobytes()
+
+
+def certify(
+    cfg: Config,
+    *,
+    tau: float | None = None,
+    protocol: str | None = None,
+    method: str | None = None,
+    order: int | None = None,
+    route: str = "auto",
+    search_tol: float = 1e-4,
+) -> Certificate:
+    """Certify the configured network at delay ``tau`` (default: the configured one).
+
+    Parameters
+    ----------
+    cfg
+        A validated configuration.
+    tau, protocol, method, order
+        Overrides of the configured values.
+    route
+        ``"auto"`` (per-mode where that split is exact, else monolithic), ``"modes"`` or
+        ``"monolithic"``.
+    search_tol
+        Absolute tolerance of the bisection for the largest certified delay.
+    """
+    start = time.perf_counter()
+    overrides: dict[str, Any] = {}
+    if tau is not None:
+        overrides["tau"] = tau
+    if protocol is not None:
+        overrides["protocol"] = protocol
+    cert_over: dict[str, Any] = {}
+    if method is not None:
+        cert_over["method"] = method
+    if order is not None:
+        cert_over["order"] = order
+    if overrides or cert_over:
+        cfg = cfg.with_overrides(coupling=overrides, certify=cert_over)
+    tau_v = cfg.coupling.tau
+    meth, ordr = cfg.certify.method, cfg.certify.order
+    label_order: int | None = {"jensen": 0, "wirtinger": 1, "delay-independent": None}.get(meth, ordr)
+    eps = cfg.certify.epsilon
+    timings: dict[str, float] = {}
+
+    t0 = time.perf_counter()
+    sliding = _certify_sliding(cfg)
+    timings["sliding"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    loop = network_loop(cfg.coupling.protocol, cfg.network.adjacency_matrix, cfg.controller.lam, cfg.coupling.lambda0)
+    route_used, raw_parts = _parts(loop, route)
+    timings["closed loop"] = time.perf_counter() - t0
+
+    cache: dict[bytes, PartCertificate] = {}
+    parts: list[PartCertificate] = []
+    t_lmi = t_exact = 0.0
+    for label, system, mult in raw_parts:
+        key = _system_key(system)
+        if key in cache:
+            hit = cache[key]
+            parts.append(PartCertificate(label, system, mult, hit.lmi, hit.exact, hit.margin, hit.tau_max_lmi))
+            continue
+        t0 = time.perf_counter()
+        exact = spectral.is_stable(system.A0, system.A1, tau_v)
+        margin = spectral.delay_margin(system.A0, system.A1)
+        t_exact += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        result, tau_max = _lmi_part(system, tau_v, meth, ordr, eps, search_tol)
+        t_lmi += time.perf_counter() - t0
+        part = PartCertificate(label, system, mult, result, exact, margin, tau_max)
+        cache[key] = part
+        parts.append(part)
+    timings["LMI"] = t_lmi
+    timings["exact"] = t_exact
+
+    verdict, reason = _verdict(sliding, parts, tau_v, meth, loop.protocol.forced)
+    rightmost = max((p.exact.rightmost for p in parts if np.isfinite(p.exact.rightmost)),
+                    key=lambda z: z.real, default=complex("nan"))
+    if any(p.exact.zero_root_multiplicity for p in parts):
+        rightmost = complex(0.0, 0.0) if not np.isfinite(rightmost) or rightmost.real < 0 else rightmost
+    exact_margins = [p.exact_margin for p in parts]
+    tau_exact = None if any(m is None for m in exact_margins) else min(exact_margins, default=math.inf)
+    return Certificate(
+        verdict=verdict,
+        reason=reason,
+        protocol=cfg.coupling.protocol,
+        tau=tau_v,
+        method=meth,
+        order=label_order,
+        route=route_used,
+        forced=loop.protocol.forced,
+        sliding=sliding,
+        parts=tuple(parts),
+        tau_max_lmi=min((p.tau_max_lmi for p in parts), default=math.inf),
+        tau_exact=tau_exact,
+        rightmost_root=complex(rightmost),
+        solve_time=time.perf_counter() - start,
+        timings=timings,
+    )
+
+
+def _lmi_part(
+    system: DelaySystem, tau: float, method: str, order: int, eps: float, tol: float
+) -> tuple[lmi.LMIResult | None, float]:
+    """LMI certificate at ``tau`` and the largest certified delay of one part."""
+    A0, A1 = system.A0, system.A1
+    if not np.any(A1):
+        # No delayed term (e.g. the reduced common mode under `symmetric`): a plain Lyapunov LMI.
+        verdict, reason, mats, margins = lyapunov_certificate(A0, eps)
+        res = lmi.LMIResult(
+            verdict=verdict, reason=reason, status=verdict, matrices=mats, min_eigenvalues=margins,
+            margin_required=eps, solve_time=0.0, method="lyapunov", order=None, tau=tau,
+        )
+        return res, math.inf if verdict == CERTIFIED else 0.0
+    if tau == 0.0:
+        verdict, reason, mats, margins = lyapunov_certificate(A0 + A1, eps)
+        res = lmi.LMIResult(
+            verdict=verdict, reason="τ = 0: " + reason, status=verdict, matrices=mats, min_eigenvalues=margins,
+            margin_required=eps, solve_time=0.0, method="lyapunov", order=None, tau=tau,
+        )
+    else:
+        res = lmi.certify_lmi(A0, A1, tau, method=method, order=order, epsilon=eps)
+    search = lmi.max_certified_tau(A0, A1, method=method, order=order, epsilon=eps, tol=tol)
+    return res, search.tau_max
+
+
+def _verdict(
+    sliding: SlidingCertificate, parts: list[PartCertificate], tau: float, method: str, forced: bool
+) -> tuple[str, str]:
+    if sliding.verdict != CERTIFIED:
+        return sliding.verdict, "sliding subsystem: " + sliding.reason
+    for p in parts:
+        if p.exact.verdict == "unstable":
+            z = p.exact.rightmost
+            contradiction = p.lmi is not None and p.lmi.verdict == CERTIFIED
+            if contradiction:
+                return INCONCLUSIVE, (
+                    f"CONTRADICTION: the {method} LMI certified {p.label} at τ = {tau:g} but the exact analysis "
+                    f"finds a root s = {z.real:.6g}{z.imag:+.6g}j in the right half-plane"
+                )
+            return NOT_CERTIFIED, (
+                f"unstable at τ = {tau:g}: {p.label} has a characteristic root s = {z.real:.6g}{z.imag:+.6g}j "
+                "in the right half-plane"
+            )
+    for p in parts:
+        if p.exact.verdict == "marginal":
+            zero = p.exact.zero_root_multiplicity
+            what = (
+                f"a characteristic root at s = 0 for every τ ({zero} structural zero root(s): the common mode of "
+                "the coupling integral z = ∫ξ is only marginally stable, so the tracking error η settles to a "
+                "constant offset instead of 0)"
+                if zero
+                else f"a characteristic root on the imaginary axis at s = {p.exact.rightmost:.6g}"
+            )
+            return NOT_CERTIFIED, f"not asymptotically stable: {p.label} has {what}"
+    failing = [p for p in parts if p.lmi is None or p.lmi.verdict != CERTIFIED]
+    if failing:
+        p = failing[0]
+        kind = INCONCLUSIVE if p.lmi is not None and p.lmi.verdict == INCONCLUSIVE else NOT_CERTIFIED
+        exact = p.exact_margin
+        exact_txt = "" if exact is None else f" (the exact delay margin of that part is {exact:.6g})"
+        why = p.lmi.reason if p.lmi is not None else "no LMI result"
+        return kind, f"{p.label}: the {method} LMI does not certify τ = {tau:g}{exact_txt}: {why}"
+    reason = (
+        f"every part certified at τ = {tau:g} by the {method} LMI (NumPy re-check passed) and the sliding "
+        "subsystem certified; the exact roots agree"
+    )
+    if forced:
+        reason += (
+            "; the protocol's q_d(t) − q_d(t−τ) term still drives the errors, so they converge to a bounded "
+            "neighbourhood, not to zero"
+        )
+    return CERTIFIED, reason
+
+
+#: Functionals compared by :func:`margin_study`: (method, order).
+STUDY_METHODS: tuple[tuple[str, int | None], ...] = (
+    ("delay-independent", None),
+    ("jensen", 0),
+    ("wirtinger", 1),
+    ("bessel-legendre", 2),
+    ("bessel-legendre", 3),
+    ("bessel-legendre", 4),
+)
+
+
+@dataclass(frozen=True)
+class MarginStudy:
+    """Exact delay margin and stability intervals, and the largest delay each LMI certifies."""
+
+    margin: float | None
+    intervals: tuple[tuple[float, float], ...]
+    marginal: bool
+    zero_roots: int
+    lmi: tuple[dict[str, Any], ...]
+    parts: tuple[str, ...]
+    solve_time: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "exact": {
+                "margin": _finite(self.margin),
+                "intervals": [[lo, _finite(hi)] for lo, hi in self.intervals],
+                "marginal": self.marginal,
+                "zero_roots": self.zero_roots,
+            },
+            "lmi": [
+                {**row, "tau_max": _finite(row["tau_max"]), "ratio": row["ratio"]} for row in self.lmi
+            ],
+            "parts": list(self.parts),
+            "solve_time": self.solve_time,
+        }
+
+
+def _intersect(a: list[tuple[float, float]], b: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    out = []
+    for lo1, hi1 in a:
+        for lo2, hi2 in b:
+            lo, hi = max(lo1, lo2), min(hi1, hi2)
+            if lo < hi:
+                out.append((lo, hi))
+    return sorted(out)
+
+
+def margin_study(
+    systems: list[DelaySystem],
+    *,
+    methods: tuple[tuple[str, int | None], ...] = STUDY_METHODS,
+    epsilon: float = 1e-6,
+    tol: float = 1e-4,
+    labels: tuple[str, ...] | None = None,
+) -> MarginStudy:
+    """Exact margin of the parts taken together, and each functional's largest certified delay.
+
+    The whole is stable at a delay iff every part is, so intervals intersect and margins take
+    the minimum over parts.
+    """
+    start = time.perf_counter()
+    unique: dict[bytes, DelaySystem] = {}
+    for s in systems:
+        unique.setdefault(_system_key(s), s)
+    exact = [spectral.delay_margin(s.A0, s.A1) for s in unique.values()]
+    marginal = any(m.marginal for m in exact)
+    zero = sum(m.zero_root_multiplicity for m in exact)
+    intervals: list[tuple[float, float]] = [(0.0, math.inf)]
+    for m in exact:
+        intervals = _intersect(intervals, list(m.intervals))
+    margin: float | None
+    if marginal or not all(m.stable_at_zero for m in exact):
+        margin = None
+    else:
+        margin = min(m.margin for m in exact)
+    rows = []
+    for meth, ordr in methods:
+        taus = []
+        for s in unique.values():
+            if not np.any(s.A1):
+                verdict = lyapunov_certificate(s.A0, epsilon)[0]
+                taus.append(math.inf if verdict == CERTIFIED else 0.0)
+            else:
+                taus.append(lmi.max_certified_tau(s.A0, s.A1, method=meth, order=ordr, epsilon=epsilon, tol=tol).tau_max)
+        tau_max = min(taus, default=math.inf)
+        ratio = None
+        if margin is not None and math.isfinite(margin) and math.isfinite(tau_max) and margin > 0:
+            ratio = tau_max / margin
+        rows.append({"method": meth, "order": ordr, "tau_max": tau_max, "ratio": ratio})
+    return MarginStudy(
+        margin=margin,
+        intervals=tuple(intervals),
+        marginal=marginal,
+        zero_roots=zero,
+        lmi=tuple(rows),
+        parts=labels or tuple(s.note or f"part {i}" for i, s in enumerate(unique.values())),
+        solve_time=time.perf_counter() - start,
+    )
+
+
+def network_parts(cfg: Config, *, protocol: str | None = None, route: str = "auto") -> tuple[str, list[tuple[str, DelaySystem, int]]]:
+    """The delayed parts of a configured network (per mode where exact, else per joint)."""
+    loop = network_loop(protocol or cfg.coupling.protocol, cfg.network.adjacency_matrix, cfg.controller.lam,
+                        cfg.coupling.lambda0)
+    return _parts(loop, route)
