@@ -40,6 +40,7 @@ PROTOCOLS = ("paper", "compensated", "symmetric")
 CONTROLLERS = ("sosmc", "smc")
 SWITCHINGS = ("sign", "tanh")
 METHODS = ("delay-independent", "jensen", "wirtinger", "bessel-legendre")
+MAX_ROBOTS = 1000
 
 
 @dataclass(frozen=True)
@@ -372,6 +373,8 @@ def _network(sec: _Section) -> NetworkSpec:
         if sec.given("adjacency"):
             raise ConfigError(f"network.adjacency: only allowed with graph = 'explicit', found graph = {graph!r}")
         p = _integer(sec, "robots", 2)
+        if p > MAX_ROBOTS:  # the p x p adjacency (and every network LMI) must fit in memory
+            raise ConfigError(f"network.robots: expected at most {MAX_ROBOTS} robots, found {p}")
         if graph in ("ring",) and p < 3:
             raise ConfigError(f"network.robots: a ring needs at least 3 robots, found {p}")
         a = graph_adjacency(graph, p, weight)
