@@ -745,13 +745,15 @@ class _CompiledCondition:
     terms: tuple[_Term, ...]
 
 
-def _factor_of(m: sp.Basic) -> _Factor | None:
+def _factors_of(m: sp.Basic) -> list[_Factor]:
     if isinstance(m, sp.Identity):
-        return None
+        return []
     if isinstance(m, sp.MatrixSymbol):
-        return _Factor(m.name, False)
+        return [_Factor(m.name, False)]
     if isinstance(m, sp.Transpose) and isinstance(m.arg, sp.MatrixSymbol):
-        return _Factor(m.arg.name, True)
+        return [_Factor(m.arg.name, True)]
+    if isinstance(m, sp.MatPow) and m.exp.is_Integer and m.exp > 0:
+        return _factors_of(m.base) * int(m.exp)
     raise ComputationError(f"compile: unsupported matrix factor {m!r} (expected a symbol or its transpose)")
 
 
@@ -944,7 +946,7 @@ def compile_template(tmpl: LMITemplate) -> CompiledTemplate:
                 parts = blk.args if isinstance(blk, sp.MatAdd) else (blk,)
                 for part in parts:
                     coeff, mats = _split_term(part)
-                    factors = [f for f in (_factor_of(mm) for mm in mats) if f is not None]
+                    factors = [f for mm in mats for f in _factors_of(mm)]
                     dpos = [k for k, f in enumerate(factors) if f.name in decision_syms]
                     if len(dpos) != 1:
                         raise ComputationError(
