@@ -1,0 +1,144 @@
+"""Bad input on the command line: exit code 2, one line on stderr starting with "error:", no traceback.
+
+The corpus is ``tests/bad_inputs/``; its README table says which key each message must name.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from stability.cli import main
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+BAD = HERE / "bad_inputs"
+
+
+def _corpus() -> list[tuple[str, str]]:
+    rows = re.findall(r"^\| `([^`]+)` \| `([^`]+)` \|", (BAD / "README.md").read_text(encoding="utf-8"), re.M)
+    return rows
+
+
+CORPUS = _corpus()
+
+
+def test_corpus_table_matches_directory() -> None:
+    listed = {name for name, _ in CORPUS}
+    present = {p.name for p in BAD.glob("*.toml")}
+    assert listed == present, f"README table and directory differ: {listed ^ present}"
+    assert len(CORPUS) >= 30
+
+
+def _check_one_line_error(code: int, out: str, err: str, expected: str) -> None:
+    assert code == 2, f"exit code {code}, stderr {err!r}"
+    assert "Traceback" not in err and "Traceback" not in out
+    lines = err.splitlines()
+    assert len(lines) == 1, f"expected one line on stderr, found {len(lines)}: {err!r}"
+    assert lines[0].startswith("error:"), lines[0]
+    assert expected in lines[0], f"{expected!r} not in {lines[0]!r}"
+
+
+@pytest.mark.parametrize(("name", "key"), CORPUS, ids=[n for n, _ in CORPUS])
+def test_bad_file_in_process(name: str, key: str, capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(["model", str(BAD / name)])
+    captured = capsys.readouterr()
+    _check_one_line_error(code, captured.out, captured.err, key)
+    assert captured.out == ""
+
+
+def _run(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "stability.cli", *args],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        cwd=ROOT,
+        timeout=120,
+        check=False,
+    )
+
+
+SUBPROCESS_SAMPLE = [
+    "syntax_error.toml",
+    "not_utf8.toml",
+    "masses_nan.toml",
+    "adjacency_disconnected.toml",
+    "tau_huge_integer.toml",
+    "step_not_dividing_tau.toml",
+]
+
+
+@pytest.mark.parametrize("name", SUBPROCESS_SAMPLE)
+def test_bad_file_subprocess(name: str) -> None:
+    key = dict(CORPUS)[name]
+    proc = _run("model", str(BAD / name))
+    _check_one_line_error(proc.returncode, proc.stdout, proc.stderr, key)
+
+
+def test_missing_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "nowhere.toml"
+    code = main(["model", str(path)])
+    captured = capsys.readouterr()
+    _check_one_line_error(code, captured.out, captured.err, "not found")
+    assert str(path) in captured.err
+
+
+def test_directory_as_config(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(["model", str(tmp_path)])
+    captured = capsys.readouterr()
+    _check_one_line_error(code, captured.out, captured.err, "directory")
+
+
+def test_unknown_subcommand(capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(["frobnicate"])
+    captured = capsys.readouterr()
+    _check_one_line_error(code, captured.out, captured.err, "frobnicate")
+
+
+def test_unknown_option(capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(["model", "--frobnicate"])
+    captured = capsys.readouterr()
+    _check_one_line_error(code, captured.out, captured.err, "--frobnicate")
+
+
+@pytest.mark.parametrize(
+    ("argv", "key"),
+    [
+        (["model", "--q", "abc"], "--q"),
+        (["model", "--q", "1,2"], "--q"),
+        (["model", "--q", "1,2,3,4"], "--q"),
+        (["model", "--q", "nan,0,0"], "--q"),
+        (["model", "--q", "0,0,inf"], "--q"),
+        (["model", "--q", ""], "--q"),
+        (["model", "--q", "0,0,0", "--dq", "1,x,0"], "--dq"),
+        (["model", "--q", "0,0,0", "--dq", "1,0"], "--dq"),
+        (["model", "--dq", "0,0,0"], "--dq"),
+    ],
+    ids=["not-numbers", "too-few", "too-many", "nan", "inf", "empty", "dq-not-number", "dq-too-few", "dq-alone"],
+)
+def test_bad_state(argv: list[str], key: str, capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(argv)
+    captured = capsys.readouterr()
+    _check_one_line_error(code, captured.out, captured.err, key)
+
+
+def test_bad_q_subprocess() -> None:
+    proc = _run("model", "--q", "0.1,zero,0.3")
+    _check_one_line_error(proc.returncode, proc.stdout, proc.stderr, "--q")
+
+
+def test_good_file_still_works(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Control: a partial but valid file passes, so the failures above are about the content."""
+    path = tmp_path / "ok.toml"
+    path.write_text('[robot]\ngeometry = "planar"\n', encoding="utf-8")
+    code = main(["model", str(path), "--q", "0.1,0.2,0.3", "--json"])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    assert captured.err == ""
+    assert '"geometry": "planar"' in captured.out
