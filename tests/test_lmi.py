@@ -1,0 +1,204 @@
+"""Tests of the LMI layer: known answers, honesty of the verdict, and the re-check."""
+
+from __future__ import annotations
+
+import math
+
+import cvxpy as cp
+import numpy as np
+import pytest
+
+from stability import lmi
+from stability.exceptions import ConfigError, DimensionError
+
+A2 = np.array([[-2.0, 0.0], [0.0, -0.9]])
+B2 = np.array([[-1.0, 0.0], [-1.0, -1.0]])
+EXACT_2X2 = 6.17258  # delay margin of (A2, B2): its x2 block, arccos(-0.9)/sqrt(1 - 0.81)
+
+
+def test_exact_margin_constant():
+    # the reference value itself, from the scalar x2 subsystem ẋ = -0.9 x - x(t-τ)
+    np.testing.assert_allclose(math.acos(-0.9) / math.sqrt(1 - 0.81), EXACT_2X2, atol=1e-5)
+
+
+@pytest.mark.parametrize("method,published", [("jensen", 4.472), ("wirtinger", 6.059)])
+def test_published_tau_max(method, published):
+    s = lmi.max_certified_tau(A2, B2, method=method)
+    # Published values are the LMI bound itself; requiring an eigenvalue margin ε = 1e-6 at our
+    # normalisation moves the certified end down by ~4e-3 (measured: the margin t*(τ) falls with
+    # slope ~2.5e-4 near the bound), bisection adds 1e-4: 1e-2 covers both with room.
+    np.testing.assert_allclose(s.tau_max, published, atol=1e-2)
+    assert s.tau_max < EXACT_2X2
+    lo, hi = s.results
+    assert lo.certified and lo.tau == s.tau_max
+    assert not hi.certified and hi.tau - lo.tau <= s.tol
+
+
+def test_order3_close_to_exact_but_never_beyond():
+    # ε = 1e-7 (still 10x Clarabel's 1e-8 tolerance): at ε = 1e-6 the order-3 certified end is
+    # 6.1701, too close to 6.17 for a robust point test (see test_order3_default_epsilon).
+    ok = lmi.certify_lmi(A2, B2, 6.17, method="bessel-legendre", order=3, epsilon=1e-7)
+    assert ok.verdict == lmi.CERTIFIED, ok.reason
+    for tau in (6.1726, 6.18, 6.5):
+        r = lmi.certify_lmi(A2, B2, tau, method="bessel-legendre", order=3, epsilon=1e-7)
+        assert r.verdict != lmi.CERTIFIED, (tau, r.reason)
+    r = lmi.certify_lmi(A2, B2, 6.1726, method="bessel-legendre", order=4, epsilon=1e-8)
+    assert r.verdict != lmi.CERTIFIED
+
+
+def test_order3_default_epsilon():
+    s = lmi.max_certified_tau(A2, B2, method="bessel-legendre", order=3)
+    assert 6.169 <= s.tau_max <= EXACT_2X2
+    assert s.results[0].certified
+
+
+def test_scalar_pure_delay():
+    # ẋ = -x(t-τ): stable iff τ < π/2; every LMI must stay below it
+    a, b = [[0.0]], [[-1.0]]
+    found = {}
+    for method, order in [("jensen", None), ("wirtinger", None), ("bessel-legendre", 2)]:
+        s = lmi.max_certified_tau(a, b, method=method, order=order, tol=1e-3)
+        found[method] = s.tau_max
+        assert s.tau_max <= math.pi / 2
+        # sane fraction: Jensen is the most conservative, still well above half the margin
+        assert s.tau_max >= 0.6 * math.pi / 2, (method, s.tau_max)
+    assert found["jensen"] <= found["wirtinger"] <= found["bessel-legendre"] + 1e-3
+    s = lmi.max_certified_tau(a, b, method="delay-independent")
+    assert s.tau_max == 0.0 and not s.results[0].certified
+
+
+@pytest.mark.parametrize("a,b", [(-2.0, 1.0), (-2.0, -1.5), (-1.0, 0.9)])
+def test_delay_independent_scalar(a, b):
+    # |b| < -a: stable for every τ; the delay-independent LMI certifies at any τ
+    r = lmi.certify_lmi([[a]], [[b]], 100.0, method="delay-independent")
+    assert r.certified, r.reason
+    assert lmi.max_certified_tau([[a]], [[b]], method="delay-independent").tau_max == math.inf
+
+
+def test_delay_independent_fails_when_it_must():
+    # |b| > -a: unstable for large τ, so no delay-independent certificate may exist
+    r = lmi.certify_lmi([[-1.0]], [[-1.2]], 1.0, method="delay-independent")
+    assert r.verdict == lmi.NOT_CERTIFIED
+    assert "infeasible" in r.reason
+
+
+def test_unstable_at_zero_delay():
+    s = lmi.max_certified_tau([[0.5]], [[0.2]], method="jensen")
+    assert s.tau_max == 0.0
+    assert "not Hurwitz" in s.note
+
+
+def test_certificate_evidence_is_consistent():
+    r = lmi.certify_lmi(A2, B2, 4.0, method="wirtinger")
+    assert r.certified
+    margins = lmi.condition_margins(r, A2, B2, 4.0, r.matrices)
+    np.testing.assert_allclose([margins[k] for k in r.min_eigenvalues], list(r.min_eigenvalues.values()))
+    assert min(margins.values()) >= r.margin_required * lmi.RECHECK_FRACTION
+    assert set(r.matrices) == {"P", "S", "R"} and r.matrices["P"].shape == (4, 4)
+
+
+def test_recheck_rejects_a_violation_of_1e_minus_9():
+    eps = 1e-6
+    r = lmi.certify_lmi(A2, B2, 4.0, method="wirtinger", epsilon=eps)
+    assert r.certified
+    slack = lmi.recheck(r, A2, B2, 4.0, r.matrices, eps)
+    assert min(slack.values()) >= 0.0
+    need = eps * lmi.RECHECK_FRACTION
+    for name in ("S", "R"):
+        mats = {k: v.copy() for k, v in r.matrices.items()}
+        w, v = np.linalg.eigh(mats[name])
+        # lower the smallest eigenvalue to exactly 1e-9 below the required margin
+        mats[name] = mats[name] - (w[0] - (need - 1e-9)) * np.outer(v[:, 0], v[:, 0])
+        slack = lmi.recheck(r, A2, B2, 4.0, mats, eps)
+        # eigvalsh of a 2x2 of norm ~1: round-off ~1e-16, far below the 1e-9 being detected
+        np.testing.assert_allclose(slack[name], -1e-9, atol=1e-13)
+        assert min(slack.values()) < 0.0
+
+
+def _fake_solver(x_maker, status="optimal", t=1.0):
+    def fake(problem, bundle, solver):
+        return lmi._Solved(status, x_maker(bundle), t, f"{solver} status {status} (faked)", solver)
+
+    return fake
+
+
+@pytest.mark.parametrize(
+    "maker",
+    [
+        lambda b: np.random.default_rng(0).standard_normal(b.m),
+        lambda b: np.zeros(b.m),
+        lambda b: -b.compiled.pack({s.name: np.eye(s.blocks * b.size) for s in b.compiled.template.decision}, b.size),
+    ],
+)
+def test_solver_claiming_optimal_with_garbage_is_not_certified(monkeypatch, maker):
+    monkeypatch.setattr(lmi, "_solve", _fake_solver(maker))
+    r = lmi.certify_lmi(A2, B2, 2.0, method="jensen")
+    assert r.verdict != lmi.CERTIFIED
+    assert "re-check" in r.reason
+
+
+def test_real_matrices_with_inaccurate_status_are_inconclusive(monkeypatch):
+    good = lmi.certify_lmi(A2, B2, 2.0, method="jensen")
+    assert good.certified
+    x = lmi._bundle("bessel-legendre", 0, 2).compiled.pack(good.matrices, 2)
+    monkeypatch.setattr(lmi, "_solve", _fake_solver(lambda b: x, status="optimal_inaccurate"))
+    r = lmi.certify_lmi(A2, B2, 2.0, method="jensen")
+    assert r.verdict == lmi.INCONCLUSIVE
+    assert "optimal_inaccurate" in r.reason
+
+
+def test_solver_error_is_inconclusive_with_its_text(monkeypatch):
+    def boom(self, *args, **kwargs):
+        raise cp.error.SolverError("Clarabel exploded on purpose")
+
+    monkeypatch.setattr(cp.Problem, "solve", boom)
+    r = lmi.certify_lmi(A2, B2, 2.0, method="wirtinger")
+    assert r.verdict == lmi.INCONCLUSIVE
+    assert "Clarabel exploded on purpose" in r.reason
+    assert r.status == "error"
+
+
+def test_scs_answer_goes_through_the_same_recheck():
+    r = lmi.certify_lmi([[-2.0]], [[1.0]], 3.0, method="delay-independent", solvers=("SCS",))
+    assert r.solver == "SCS"
+    if r.certified:
+        assert min(r.min_eigenvalues.values()) >= r.margin_required * lmi.RECHECK_FRACTION
+
+
+def test_constant_route_matches_parameter_route(monkeypatch):
+    dpp = [lmi.certify_lmi(A2, B2, tau, method="wirtinger") for tau in (3.0, 6.2)]
+    monkeypatch.setattr(lmi, "_DPP_LIMIT", 0)
+    monkeypatch.setattr(lmi, "_BUNDLES", {})
+    const = [lmi.certify_lmi(A2, B2, tau, method="wirtinger") for tau in (3.0, 6.2)]
+    assert [r.verdict for r in dpp] == [r.verdict for r in const] == [lmi.CERTIFIED, lmi.NOT_CERTIFIED]
+    # same convex problem, two canonicalisations: optimum agrees to solver tolerance (1e-8)
+    np.testing.assert_allclose([r.optimal_margin for r in dpp], [r.optimal_margin for r in const], atol=1e-7)
+
+
+def test_larger_random_system_is_rechecked():
+    rng = np.random.default_rng(7)
+    n = 6
+    m = rng.standard_normal((n, n))
+    a = -2.0 * np.eye(n) + 0.3 * (m - m.T)
+    b = 0.3 * rng.standard_normal((n, n))
+    r = lmi.certify_lmi(a, b, 0.5, method="wirtinger")
+    assert r.verdict in (lmi.CERTIFIED, lmi.NOT_CERTIFIED, lmi.INCONCLUSIVE)
+    if r.certified:
+        margins = lmi.condition_margins(r, a, b, 0.5, r.matrices)
+        assert min(margins.values()) >= r.margin_required * lmi.RECHECK_FRACTION
+    # this A is delay-independently dominant (‖B‖ < 2 = -max Re λ(A) for normal A): must certify
+    assert np.linalg.norm(b, 2) < 2.0
+    assert lmi.certify_lmi(a, b, 10.0, method="delay-independent").certified
+
+
+def test_input_validation():
+    with pytest.raises(DimensionError, match="B"):
+        lmi.certify_lmi(A2, np.eye(3), 1.0)
+    with pytest.raises(ConfigError, match="tau"):
+        lmi.certify_lmi(A2, B2, 0.0)
+    with pytest.raises(ConfigError, match="method"):
+        lmi.certify_lmi(A2, B2, 1.0, method="magic")
+    with pytest.raises(ConfigError, match="order"):
+        lmi.certify_lmi(A2, B2, 1.0, method="jensen", order=2)
+    with pytest.raises(ConfigError, match="A"):
+        lmi.certify_lmi([[np.nan]], [[1.0]], 1.0)
