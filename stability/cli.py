@@ -10,6 +10,7 @@ import argparse
 import json
 import os
 import sys
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
@@ -350,6 +351,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
+    if not os.environ.get("STABILITY_DEBUG"):
+        # Solver and overflow warnings are evidence the library already weighs (re-checks,
+        # residuals); on a terminal they would only bury the verdict.
+        warnings.simplefilter("ignore")
     try:
         return _COMMANDS[args.command](args)
     except StabilityError as exc:
