@@ -1,0 +1,1063 @@
+r"""Fixed-step simulation of the delayed robot network under SOSMC / SMC (DESIGN §2, §3, §7).
+
+Robot :math:`i` (state :math:`q_i, \dot q_i`, controller states :math:`z_i = \int_0^t \xi_i` and,
+for the SOSMC, :math:`\sigma_i`) runs
+
+.. math::
+
+    \eta_i &= q_i - q_d,\quad \varepsilon_i = \eta_i + z_i,\quad
+    s_i = \dot\eta_i + \xi_i + \lambda\varepsilon_i,\\
+    \tau_i &= \hat C_i\dot q_i + \hat G_i + \hat M_i\,[\ddot q_d - \dot\xi_i
+             - \lambda(\dot\eta_i + \xi_i) + \sigma_i],\\
+    \dot\sigma_i &= -\mu^2 s_i - 2\mu\sigma_i - Q\,\mathrm{sgn}(\Gamma^T L_z Z_i),
+    \qquad Z_i = (s_i, \sigma_i),
+
+(the classical SMC replaces :math:`\sigma_i` by :math:`-K\,\mathrm{sgn}(s_i)`), with
+:math:`\xi_i = \sum_j \Lambda_{ij}[a_i - b_j]` per protocol: ``paper`` :math:`a_i = q_i(t)`,
+:math:`b_j = q_j(t-\tau)`; ``compensated`` :math:`a_i = \eta_i(t)`, :math:`b_j = \eta_j(t-\tau)`;
+``symmetric`` :math:`a_i = q_i(t-\tau)`, :math:`b_j = q_j(t-\tau)`; :math:`\dot\xi_i` the same with
+velocities. The plant is :math:`\ddot q = M^{-1}(\tau - C\dot q - G)` with the true masses; the
+controller's model uses the masses times ``controller.mass_scale``.
+
+Numerics
+--------
+* Classical RK4 with a fixed step :math:`h`; :math:`\tau = N h` exactly. Within a chunk of
+  :math:`N` steps every delayed value lies in the already computed past, so a chunk is one CasADi
+  ``mapaccum`` over its steps, the delayed samples being inputs.
+* Delayed values at RK4 half steps: cubic Hermite interpolation on the delayed step
+  :math:`[t_m, t_{m+1}]` from stored :math:`q, \dot q` (positions) and :math:`\dot q, \ddot q`
+  (velocities), :math:`\ddot q_m` being the plant acceleration at the start of step :math:`m`
+  (RK4's first stage). At the midpoint
+  :math:`y(t_m + h/2) = (y_m + y_{m+1})/2 + h(\dot y_m - \dot y_{m+1})/8`.
+  The history :math:`t < 0` (:math:`q = q(0)`, :math:`\dot q = 0`) is used on every delayed step
+  that ends at or before :math:`t = 0`.
+* Measurement noise :math:`x_m = x(1 + b)`, :math:`b \sim U[-d, d]` drawn once per step, robot and
+  measured component (:math:`q` and :math:`\dot q`) from ``numpy.random.default_rng(seed)``. The
+  factor :math:`1 + b_k` drawn for step :math:`k` is **held over the whole RK4 step**
+  :math:`[t_k, t_{k+1}]`: every stage measures the stage's true state times the same factor. A robot
+  transmits what it measures, so the delayed value a neighbour uses at stage time
+  :math:`t_k + c h` is :math:`x_j(t_{k-N} + c h)(1 + b_{j, k-N})`; the history is transmitted
+  noise-free. The plant always integrates the truth.
+* Backends: ``jit`` (the RK4 step compiled by CasADi's JIT with the system C compiler, ``-O2
+  -ffp-contract=off``: no fast-math, no ``-march=native``, no FMA contraction, so results are bit
+  for bit those of the virtual machine), ``vm`` (CasADi's SX virtual machine), ``numpy`` (an
+  independent plain NumPy implementation of the same equations, step by step, for checking).
+* Step refusal: explicit RK4 is stable on the real axis for :math:`|h\lambda| \lesssim 2.78`; the run
+  refuses :math:`h\rho > 2.5`, :math:`\rho` the largest eigenvalue modulus of the nominal linearised
+  loop per joint: the sliding block :math:`\Phi` (with the boundary-layer gain
+  :math:`Q/\text{boundary}` of ``tanh`` switching folded in), :math:`\lambda`, and the coupling rate
+  :math:`2 d_{\max}\lambda_0` (Gershgorin bound of :math:`L\otimes\Lambda_0`). True ``sign()`` has no
+  linear bound; its chattering amplitude scales with :math:`h`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import shutil
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import numpy as np
+import sympy as sp
+
+from stability.closed_loop import sliding_subsystem
+from stability.config import PROTOCOLS, Config, RobotSpec
+from stability.exceptions import ComputationError, ConfigError
+from stability.metrics import Metrics, compute_metrics
+from stability.model import derive_model
+from stability.validation import as_vector, positive_float
+
+__all__ = [
+    "BACKENDS",
+    "SimulationResult",
+    "chattering_study",
+    "max_stable_step",
+    "noise_study",
+    "predicted_common_offset",
+    "simulate",
+    "simulate_batch",
+    "sync_study",
+]
+
+BACKENDS = ("auto", "jit", "vm", "numpy")
+KINDS = ("sosmc", "smc", "passive")  # passive: zero torque (plant checks)
+RK4_BOUND = 2.5
+_N = 3
+_STATE = 4 * _N  # q, dq, z, sigma per robot
+_FREE_CHUNK = 250  # steps per chunk when tau = 0 (no delay to bound the chunk)
+JIT_FLAGS = ("-O2", "-ffp-contract=off", "-fno-fast-math")
+
+
+# --------------------------------------------------------------------------------------------
+# The numeric plan: everything the integrator depends on (hashable, so compiled code is cached)
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Plan:
+    p: int
+    h: float
+    delay: float
+    N: int  # delay steps
+    protocol: str
+    kind: str
+    switching: str
+    boundary: float
+    adjacency: tuple[tuple[float, ...], ...]
+    lambda0: tuple[float, ...]
+    lam: tuple[float, ...]
+    mu: tuple[float, ...]
+    Q: tuple[float, ...]
+    K: tuple[float, ...]
+    lz_lower: tuple[tuple[float, ...], ...]
+    amplitude: tuple[float, ...]
+    omega: tuple[float, ...]
+    torque_limit: tuple[float, ...] | None
+    robot: RobotSpec
+    model_robot: RobotSpec
+    noisy: bool  # False: measured = true values exactly, the noise inputs are ignored
+
+    @property
+    def chunk(self) -> int:
+        return self.N if self.N > 0 else _FREE_CHUNK
+
+
+def max_stable_step(cfg: Config, *, controller: str | None = None) -> tuple[float, float]:
+    r"""Largest RK4 step accepted for the gains of ``cfg``, and the rate :math:`\rho` it comes from.
+
+    .. math:: h_{\max} = 2.5/\rho,\qquad \rho = \max\big(|\mathrm{eig}(\Phi_\ell)|,\ \lambda_k,\
+              2 d_{\max}\lambda_{0,k}\big)
+
+    with :math:`\Phi_\ell = \Phi - (Q/b)\,\Gamma\Gamma^T L_z` for ``tanh`` switching of width
+    :math:`b` (the boundary layer linearised), :math:`\Phi` for ``sign``; for the classical SMC the
+    sliding rate is :math:`K/b` (``tanh``) or none (``sign``).
+    """
+    ctl = cfg.controller
+    kind = controller or ctl.kind
+    lam = np.array(ctl.lam)
+    rates = [float(lam.max())]
+    d_max = float(cfg.network.adjacency_matrix.sum(axis=1).max())
+    rates.append(2.0 * d_max * float(np.max(cfg.coupling.lambda0)))
+    if kind == "sosmc":
+        sub = sliding_subsystem(ctl.mu)
+        A = sub.Phi.copy()
+        if ctl.switching == "tanh":
+            A = A - sub.Gamma @ (np.diag(ctl.Q) / ctl.boundary) @ sub.Gamma.T @ sub.Lz
+        rates.append(float(np.max(np.abs(np.linalg.eigvals(A)))))
+    elif kind == "smc" and ctl.switching == "tanh":
+        rates.append(float(np.max(ctl.K)) / ctl.boundary)
+    rho = max(rates)
+    return RK4_BOUND / rho, rho
+
+
+def _plan(cfg: Config, protocol: str, kind: str, noisy: bool) -> _Plan:
+    ctl = cfg.controller
+    h = cfg.simulation.step
+    h_max, rho = max_stable_step(cfg, controller=kind)
+    if h > h_max * (1.0 + 1e-12):
+        raise ConfigError(
+            f"simulation.step: expected at most {h_max:.4g} s for the configured gains "
+            f"(explicit RK4 bound h*rho <= {RK4_BOUND}, rho = {rho:.4g} 1/s), found {h:g}"
+        )
+    tau = cfg.coupling.tau
+    N = round(tau / h)
+    masses = tuple(m * s for m, s in zip(cfg.robot.masses, ctl.mass_scale, strict=True))
+    lz = sliding_subsystem(ctl.mu).Lz[_N:, :]
+    return _Plan(
+        p=cfg.network.robots,
+        h=h,
+        delay=tau,
+        N=N,
+        protocol=protocol,
+        kind=kind,
+        switching=ctl.switching,
+        boundary=ctl.boundary,
+        adjacency=cfg.network.adjacency,
+        lambda0=cfg.coupling.lambda0,
+        lam=ctl.lam,
+        mu=ctl.mu,
+        Q=ctl.Q,
+        K=ctl.K,
+        lz_lower=tuple(tuple(float(v) for v in row) for row in lz),
+        amplitude=cfg.trajectory.amplitude,
+        omega=cfg.trajectory.omega,
+        torque_limit=ctl.torque_limit,
+        robot=cfg.robot,
+        model_robot=dataclasses.replace(cfg.robot, masses=masses),
+        noisy=noisy,
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# CasADi: right-hand side, RK4 step, chunks
+# --------------------------------------------------------------------------------------------
+
+
+def _sgn(plan: _Plan, x: Any, width: float) -> Any:
+    return ca.sign(x) if plan.switching == "sign" else ca.tanh(x / width)
+
+
+def _casadi_rhs(plan: _Plan) -> ca.Function:
+    """``rhs(x, t, Dq, Ddq, nf) -> (xdot, tau, s)``; ``Dq, Ddq`` the measured delayed q, dq."""
+    p, n = plan.p, _N
+    plant = derive_model(plan.robot).casadi
+    est = derive_model(plan.model_robot).casadi
+    x = ca.SX.sym("x", _STATE * p)
+    t = ca.SX.sym("t")
+    Dq = ca.SX.sym("Dq", p * n)
+    Ddq = ca.SX.sym("Ddq", p * n)
+    nf = ca.SX.sym("nf", 2 * p * n)
+    amp, om = ca.DM(plan.amplitude), ca.DM(plan.omega)
+    qd = amp * ca.sin(om * t)
+    dqd = amp * om * ca.cos(om * t)
+    ddqd = -amp * om * om * ca.sin(om * t)
+    td = t - plan.delay
+    qd_del = amp * ca.sin(om * td)
+    dqd_del = amp * om * ca.cos(om * td)
+    lam, lam0 = ca.DM(plan.lam), ca.DM(plan.lambda0)
+    mu, Q, K = ca.DM(plan.mu), ca.DM(plan.Q), ca.DM(plan.K)
+    lz = ca.DM(np.array(plan.lz_lower))
+    a = np.array(plan.adjacency)
+
+    qs = [x[_STATE * i : _STATE * i + n] for i in range(p)]
+    dqs = [x[_STATE * i + n : _STATE * i + 2 * n] for i in range(p)]
+    zs = [x[_STATE * i + 2 * n : _STATE * i + 3 * n] for i in range(p)]
+    sgs = [x[_STATE * i + 3 * n : _STATE * i + 4 * n] for i in range(p)]
+    if plan.noisy:
+        qm = [qs[i] * nf[2 * n * i : 2 * n * i + n] for i in range(p)]
+        dqm = [dqs[i] * nf[2 * n * i + n : 2 * n * (i + 1)] for i in range(p)]
+    else:  # x * 1.0 == x exactly; dropping the product lets CSE share plant and model terms
+        qm, dqm = qs, dqs
+    if plan.N > 0:
+        qdel = [Dq[n * i : n * (i + 1)] for i in range(p)]
+        dqdel = [Ddq[n * i : n * (i + 1)] for i in range(p)]
+    else:
+        qdel, dqdel = qm, dqm
+
+    out_x, out_tau, out_s = [], [], []
+    for i in range(p):
+        xi = ca.SX.zeros(n)
+        dxi = ca.SX.zeros(n)
+        for j in range(p):
+            if a[i, j] == 0.0:
+                continue
+            w = float(a[i, j]) * lam0
+            if plan.protocol == "paper":
+                xi += w * (qm[i] - qdel[j])
+                dxi += w * (dqm[i] - dqdel[j])
+            elif plan.protocol == "compensated":
+                xi += w * ((qm[i] - qd) - (qdel[j] - qd_del))
+                dxi += w * ((dqm[i] - dqd) - (dqdel[j] - dqd_del))
+            else:
+                xi += w * (qdel[i] - qdel[j])
+                dxi += w * (dqdel[i] - dqdel[j])
+        eta = qm[i] - qd
+        deta = dqm[i] - dqd
+        eps = eta + zs[i]
+        s = deta + xi + lam * eps
+        base = ddqd - dxi - lam * (deta + xi)
+        if plan.kind == "sosmc":
+            wdir = ca.mtimes(lz, ca.vertcat(s, sgs[i]))
+            v = -Q * _sgn(plan, wdir, plan.boundary)
+            dsigma = -mu * mu * s - 2.0 * mu * sgs[i] + v
+            u = base + sgs[i]
+        elif plan.kind == "smc":
+            dsigma = ca.SX.zeros(n)
+            u = base - K * _sgn(plan, s, plan.boundary)
+        else:
+            dsigma = ca.SX.zeros(n)
+            u = None
+        if u is None:
+            tau = ca.SX.zeros(n)
+        else:
+            tau = ca.mtimes(est.C(qm[i], dqm[i]), dqm[i]) + est.G(qm[i]) + ca.mtimes(est.M(qm[i]), u)
+        if plan.torque_limit is not None:
+            lim = ca.DM(plan.torque_limit)
+            tau = ca.fmin(ca.fmax(tau, -lim), lim)
+        ddq = plant.fd(qs[i], dqs[i], tau)
+        out_x.append(ca.vertcat(dqs[i], ddq, xi, dsigma))
+        out_tau.append(tau)
+        out_s.append(s)
+    return ca.Function(
+        "rhs",
+        [x, t, Dq, Ddq, nf],
+        [ca.vertcat(*out_x), ca.vertcat(*out_tau), ca.vertcat(*out_s)],
+        ["x", "t", "Dq", "Ddq", "nf"],
+        ["xdot", "tau", "s"],
+    )
+
+
+def _jit_options() -> dict[str, Any]:
+    directory = os.path.join(tempfile.gettempdir(), f"stability-jit-{os.getpid()}")
+    os.makedirs(directory, exist_ok=True)
+    return {
+        "jit": True,
+        "compiler": "shell",
+        "jit_name": "stability_rk4",
+        "jit_temp_suffix": True,
+        "jit_options": {"flags": list(JIT_FLAGS), "directory": directory + os.sep, "verbose": False},
+    }
+
+
+@dataclass(frozen=True)
+class _Compiled:
+    """The RK4 step (SX) and its chunks; with ``backend == "jit"`` every chunk is compiled C."""
+
+    step: ca.Function  # (x, t, D, nf) -> (x_next, tau, s, ddq)
+    grid: ca.Function  # (x, t, Dq, Ddq, nf) -> (ddq, tau, s)
+    backend: str
+    compile_time: float
+    chunks: dict[int, ca.Function]
+
+    def chunk(self, length: int) -> ca.Function:
+        """``mapaccum`` of the step over ``length`` steps (compiled once per length for JIT)."""
+        if length not in self.chunks:
+            acc = self.step.mapaccum("chunk", length)
+            if self.backend == "jit":
+                args = [ca.MX.sym(f"in{k}", *acc.size_in(k)) for k in range(acc.n_in())]
+                try:
+                    acc = ca.Function(f"rk4_chunk_{length}", args, acc(*args), _jit_options())
+                except RuntimeError as exc:
+                    raise ComputationError(f"CasADi could not JIT-compile the RK4 chunk: {exc}") from exc
+            self.chunks[length] = acc
+        return self.chunks[length]
+
+
+@lru_cache(maxsize=16)
+def _compile(plan: _Plan, backend: str) -> _Compiled:
+    start = time.perf_counter()
+    rhs = _casadi_rhs(plan)
+    p, n, h = plan.p, _N, plan.h
+    pn = p * n
+    x = ca.SX.sym("x", _STATE * p)
+    t = ca.SX.sym("t")
+    D = ca.SX.sym("D", 6 * pn)  # measured delayed q (start, mid, end), dq (start, mid, end)
+    nf = ca.SX.sym("nf", 2 * pn)
+    dq_at = [D[k * pn : (k + 1) * pn] for k in range(6)]
+    k1, tau1, s1 = rhs(x, t, dq_at[0], dq_at[3], nf)
+    k2, _, _ = rhs(x + 0.5 * h * k1, t + 0.5 * h, dq_at[1], dq_at[4], nf)
+    k3, _, _ = rhs(x + 0.5 * h * k2, t + 0.5 * h, dq_at[1], dq_at[4], nf)
+    k4, _, _ = rhs(x + h * k3, t + h, dq_at[2], dq_at[5], nf)
+    x_next = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    ddq1 = ca.vertcat(*[k1[_STATE * i + n : _STATE * i + 2 * n] for i in range(p)])
+    gx = ca.SX.sym("x", _STATE * p)
+    gt = ca.SX.sym("t")
+    gq = ca.SX.sym("Dq", pn)
+    gdq = ca.SX.sym("Ddq", pn)
+    gnf = ca.SX.sym("nf", 2 * pn)
+    g_xdot, g_tau, g_s = rhs(gx, gt, gq, gdq, gnf)
+    g_ddq = ca.vertcat(*[g_xdot[_STATE * i + n : _STATE * i + 2 * n] for i in range(p)])
+    opts = _jit_options() if backend == "jit" else {}
+    try:
+        step = ca.Function("rk4_step", [x, t, D, nf], ca.cse([x_next, tau1, s1, ddq1]))
+        grid = ca.Function("grid_eval", [gx, gt, gq, gdq, gnf], ca.cse([g_ddq, g_tau, g_s]), opts)
+    except RuntimeError as exc:
+        raise ComputationError(f"CasADi could not build the {backend} integrator: {exc}") from exc
+    comp = _Compiled(step, grid, backend, 0.0, {})
+    comp.chunk(plan.chunk)  # compile the common chunk length now, so failures surface here
+    return dataclasses.replace(comp, compile_time=time.perf_counter() - start)
+
+
+def _compiler_available() -> bool:
+    return shutil.which("gcc") is not None or shutil.which("cc") is not None
+
+
+def _select_backend(plan: _Plan, backend: str) -> _Compiled:
+    if backend == "vm":
+        return _compile(plan, "vm")
+    if backend == "jit":
+        if not _compiler_available():
+            raise ConfigError("backend: expected a C compiler (gcc/cc) on PATH for 'jit', found none")
+        return _compile(plan, "jit")
+    if _compiler_available():
+        try:
+            return _compile(plan, "jit")
+        except ComputationError:
+            pass  # compiler present but unusable: the virtual machine computes the same numbers
+    return _compile(plan, "vm")
+
+
+# --------------------------------------------------------------------------------------------
+# Result
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    r"""One simulated run; arrays on the grid :math:`t_k = k h`, ``k = 0..steps``.
+
+    Attributes
+    ----------
+    t
+        Times, shape ``(steps+1,)``.
+    q, dq, z, sigma
+        True plant state and controller states, shape ``(steps+1, p, n)``.
+    s, tau
+        Sliding variable (from measured values) and applied torque at each grid time, same shape.
+    qd
+        Desired trajectory, shape ``(steps+1, n)``.
+    protocol, controller, switching, noise, seed, step, delay
+        What was run.
+    backend
+        ``"jit"``, ``"vm"`` or ``"numpy"``: what actually computed the numbers.
+    wall_time, compile_time
+        Seconds spent integrating (per run; a batch's total divided by its size) and building /
+        compiling the integrator (0 when it came from the cache).
+    metrics
+        :class:`~stability.metrics.Metrics` over the configured window.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    z: np.ndarray
+    sigma: np.ndarray
+    s: np.ndarray
+    tau: np.ndarray
+    qd: np.ndarray
+    protocol: str
+    controller: str
+    switching: str
+    noise: float
+    seed: int
+    step: float
+    delay: float
+    backend: str
+    wall_time: float
+    compile_time: float
+    metrics: Metrics | None = None
+
+    @property
+    def eta(self) -> np.ndarray:
+        """Tracking error :math:`q_i - q_d`, shape ``(steps+1, p, n)``."""
+        return self.q - self.qd[:, None, :]
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1])
+
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated seconds per wall-clock second."""
+        return self.duration / self.wall_time if self.wall_time > 0 else float("inf")
+
+    def save_npz(self, path: str | Path) -> Path:
+        """Write the arrays, the run's settings and the metrics (as JSON) to a ``.npz`` file."""
+        target = Path(path)
+        meta = {
+            "protocol": self.protocol,
+            "controller": self.controller,
+            "switching": self.switching,
+            "noise": self.noise,
+            "seed": self.seed,
+            "step": self.step,
+            "delay": self.delay,
+            "backend": self.backend,
+            "wall_time": self.wall_time,
+            "compile_time": self.compile_time,
+            "metrics": None if self.metrics is None else self.metrics.to_dict(),
+        }
+        np.savez_compressed(
+            target,
+            t=self.t,
+            q=self.q,
+            dq=self.dq,
+            z=self.z,
+            sigma=self.sigma,
+            s=self.s,
+            tau=self.tau,
+            qd=self.qd,
+            meta=np.array(json.dumps(meta)),
+        )
+        return target if target.suffix == ".npz" else target.with_name(target.name + ".npz")
+
+
+# --------------------------------------------------------------------------------------------
+# Driver (CasADi backends): history, Hermite interpolation, noise, chunks
+# --------------------------------------------------------------------------------------------
+
+
+def _initial(cfg: Config, plan: _Plan, dq0: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    offsets = cfg.network.offset * np.arange(plan.p)
+    q0 = np.array(cfg.robot.q0)[None, :] + offsets[:, None]
+    v0 = np.zeros((plan.p, _N)) if dq0 is None else np.broadcast_to(dq0, (plan.p, _N)).astype(float)
+    return q0, v0
+
+
+def _noise_factors(d: float, seed: int, steps: int, p: int) -> np.ndarray:
+    """``1 + b`` for every step (and the final grid point), robot, component (q, dq), joint."""
+    if d == 0.0:
+        return np.ones((steps + 1, p, 2, _N))
+    rng = np.random.default_rng(seed)
+    return 1.0 + rng.uniform(-d, d, size=(steps + 1, p, 2, _N))
+
+
+def _desired(plan: _Plan, t: np.ndarray) -> np.ndarray:
+    amp, om = np.array(plan.amplitude), np.array(plan.omega)
+    return amp * np.sin(om * t[:, None])
+
+
+class _History:
+    """Grid arrays of a batch: q, dq, ddq (B runs), plus noise factors, for delayed look-ups."""
+
+    def __init__(self, plan: _Plan, steps: int, q0: np.ndarray, v0: np.ndarray, factors: np.ndarray) -> None:
+        B = factors.shape[0]
+        self.plan = plan
+        self.q = np.empty((steps + 1, B, plan.p, _N))
+        self.dq = np.empty_like(self.q)
+        self.ddq = np.empty_like(self.q)
+        self.tau = np.empty_like(self.q)
+        self.s = np.empty_like(self.q)
+        self.z = np.empty_like(self.q)
+        self.sigma = np.empty_like(self.q)
+        self.q[0], self.dq[0] = q0, v0
+        self.z[0] = 0.0
+        self.sigma[0] = 0.0
+        self.q0 = q0
+        self.f = factors  # (B, steps+1, p, 2, n)
+
+    def delayed(self, k0: int, L: int) -> np.ndarray:
+        """Measured delayed inputs of steps ``k0..k0+L-1``: shape (B, L, 6, p, n)."""
+        N, h = self.plan.N, self.plan.h
+        if N == 0:  # no delay: the integrator reads its own current state, these are unused
+            return np.zeros((self.f.shape[0], L, 6, self.plan.p, _N))
+        m = np.arange(k0 - N, k0 - N + L)
+        valid = (m >= 0)[None, :, None, None]
+        mc = np.clip(m, 0, None)
+        q0 = self.q0[None, None]
+        qs = np.where(valid, self.q[mc].swapaxes(0, 1), q0)
+        qe = np.where(valid, self.q[mc + 1].swapaxes(0, 1), q0)
+        vs = np.where(valid, self.dq[mc].swapaxes(0, 1), 0.0)
+        ve = np.where(valid, self.dq[mc + 1].swapaxes(0, 1), 0.0)
+        as_ = np.where(valid, self.ddq[mc].swapaxes(0, 1), 0.0)
+        ae = np.where(valid, self.ddq[mc + 1].swapaxes(0, 1), 0.0)
+        qm = 0.5 * (qs + qe) + (h / 8.0) * (vs - ve)
+        vm = 0.5 * (vs + ve) + (h / 8.0) * (as_ - ae)
+        fm = self.f[:, mc]  # (B, L, p, 2, n)
+        fq = np.where(valid, fm[:, :, :, 0, :], 1.0)
+        fv = np.where(valid, fm[:, :, :, 1, :], 1.0)
+        return np.stack([qs * fq, qm * fq, qe * fq, vs * fv, vm * fv, ve * fv], axis=2)
+
+    def delayed_start(self, k: int) -> np.ndarray:
+        """Measured delayed (q, dq) at the start of step ``k`` (no end-point ddq needed)."""
+        m = k - self.plan.N
+        if m < 0:
+            B = self.f.shape[0]
+            return np.stack([np.broadcast_to(self.q0, (B, *self.q0.shape)), np.zeros((B, *self.q0.shape))], axis=1)
+        return np.stack([self.q[m] * self.f[:, m, :, 0, :], self.dq[m] * self.f[:, m, :, 1, :]], axis=1)
+
+
+def _state_matrix(hist: _History, k: int) -> np.ndarray:
+    """Columns of the state vector (robot-major: q, dq, z, sigma) for each run at grid ``k``."""
+    st = np.stack([hist.q[k], hist.dq[k], hist.z[k], hist.sigma[k]], axis=2)  # (B, p, 4, n)
+    return st.reshape(st.shape[0], -1).T
+
+
+def _run_casadi(
+    plan: _Plan,
+    comp: _Compiled,
+    steps: int,
+    q0: np.ndarray,
+    v0: np.ndarray,
+    factors: np.ndarray,
+    threads: int,
+    progress: Callable[[float], None] | None,
+) -> tuple[_History, float]:
+    B = factors.shape[0]
+    p, h = plan.p, plan.h
+    hist = _History(plan, steps, q0, v0, factors)
+    times = np.arange(steps + 1) * h
+    L_max = plan.chunk
+    start = time.perf_counter()
+    grid = comp.grid if B == 1 else comp.grid.map(B, "thread", threads)
+
+    def grid_eval(k: int) -> None:
+        d = hist.delayed_start(k)  # (B, 2, p, n)
+        nf = factors[:, k].reshape(B, -1).T
+        ddq, tau, s = grid(
+            _state_matrix(hist, k),
+            np.full((1, B), times[k]),
+            d[:, 0].reshape(B, -1).T,
+            d[:, 1].reshape(B, -1).T,
+            nf,
+        )
+        hist.ddq[k] = np.asarray(ddq).T.reshape(B, p, _N)
+        hist.tau[k] = np.asarray(tau).T.reshape(B, p, _N)
+        hist.s[k] = np.asarray(s).T.reshape(B, p, _N)
+
+    k0 = 0
+    while k0 < steps:
+        L = min(L_max, steps - k0)
+        grid_eval(k0)
+        D = hist.delayed(k0, L)  # (B, L, 6, p, n)
+        D_cols = D.reshape(B, L, -1).transpose(2, 0, 1).reshape(-1, B * L)
+        nf_cols = factors[:, k0 : k0 + L].reshape(B, L, -1).transpose(2, 0, 1).reshape(-1, B * L)
+        t_cols = np.tile(times[k0 : k0 + L], B)[None, :]
+        chunk = comp.chunk(L)
+        if B > 1:
+            chunk = chunk.map(B, "thread", threads)
+        X, TAU, S, DDQ = chunk(_state_matrix(hist, k0), t_cols, D_cols, nf_cols)
+        X = np.asarray(X).reshape(-1, B, L).transpose(2, 1, 0).reshape(L, B, p, 4, _N)
+        sl = slice(k0 + 1, k0 + L + 1)
+        hist.q[sl], hist.dq[sl], hist.z[sl], hist.sigma[sl] = (X[:, :, :, c] for c in range(4))
+        for arr, out in ((hist.tau, TAU), (hist.s, S), (hist.ddq, DDQ)):
+            vals = np.asarray(out).reshape(-1, B, L).transpose(2, 1, 0).reshape(L, B, p, _N)
+            if arr is hist.ddq:
+                arr[k0 + 1 : k0 + L] = vals[1:]  # keep the pre-chunk ddq[k0] the chunk was fed
+            else:
+                arr[k0 : k0 + L] = vals
+        if not np.all(np.isfinite(hist.q[sl])):
+            raise ComputationError(
+                f"simulation diverged (non-finite state) between t = {times[k0]:g} s and {times[k0 + L]:g} s"
+            )
+        k0 += L
+        if progress is not None:
+            progress(k0 / steps)
+    grid_eval(steps)
+    return hist, time.perf_counter() - start
+
+
+# --------------------------------------------------------------------------------------------
+# Plain NumPy reference (independent of the driver above; same equations, RK4 and interpolation)
+# --------------------------------------------------------------------------------------------
+
+
+@lru_cache(maxsize=8)
+def _numpy_model(spec: RobotSpec) -> tuple[Callable[..., Any], Callable[..., Any], Callable[..., Any]]:
+    m = derive_model(spec)
+    M = sp.lambdify([m.q], m.M, modules="numpy", cse=True)
+    C = sp.lambdify([m.q, m.dq], m.C, modules="numpy", cse=True)
+    G = sp.lambdify([m.q], m.G, modules="numpy", cse=True)
+    return M, C, G
+
+
+def _run_numpy(
+    plan: _Plan,
+    steps: int,
+    q0: np.ndarray,
+    v0: np.ndarray,
+    factors: np.ndarray,
+    progress: Callable[[float], None] | None,
+) -> tuple[_History, float]:
+    if factors.shape[0] != 1:
+        raise ConfigError("backend: the numpy reference runs one seed at a time, found a batch")
+    f = factors[0]
+    p, n, h, N = plan.p, _N, plan.h, plan.N
+    Mp, Cp, Gp = _numpy_model(plan.robot)
+    Me, Ce, Ge = _numpy_model(plan.model_robot)
+    amp, om = np.array(plan.amplitude), np.array(plan.omega)
+    lam, lam0 = np.array(plan.lam), np.array(plan.lambda0)
+    mu, Qg, Kg = np.array(plan.mu), np.array(plan.Q), np.array(plan.K)
+    lz = np.array(plan.lz_lower)
+    a = np.array(plan.adjacency)
+    lim = None if plan.torque_limit is None else np.array(plan.torque_limit)
+
+    def sgn(x: np.ndarray) -> np.ndarray:
+        return np.sign(x) if plan.switching == "sign" else np.tanh(x / plan.boundary)
+
+    Q = np.empty((steps + 1, p, n))
+    V = np.empty_like(Q)
+    A = np.empty_like(Q)
+    TAU = np.empty_like(Q)
+    S = np.empty_like(Q)
+    X = np.empty((steps + 1, p, 4, n))
+    X[0] = 0.0
+    X[0, :, 0], X[0, :, 1] = q0, v0
+
+    def delayed(k: int, c: float) -> tuple[np.ndarray, np.ndarray]:
+        """Measured delayed q, dq at stage time t_k + c h (c in {0, 1/2, 1})."""
+        m = k - N
+        if m < 0:
+            return q0.copy(), np.zeros((p, n))
+        if c == 0.0:
+            yq, yv = Q[m], V[m]
+        elif c == 1.0:
+            yq, yv = Q[m + 1], V[m + 1]
+        else:
+            yq = 0.5 * (Q[m] + Q[m + 1]) + (h / 8.0) * (V[m] - V[m + 1])
+            yv = 0.5 * (V[m] + V[m + 1]) + (h / 8.0) * (A[m] - A[m + 1])
+        return yq * f[m, :, 0], yv * f[m, :, 1]
+
+    def rhs(x: np.ndarray, t: float, dq_del: np.ndarray, dv_del: np.ndarray, nf: np.ndarray):
+        qd, dqd, ddqd = amp * np.sin(om * t), amp * om * np.cos(om * t), -amp * om * om * np.sin(om * t)
+        qdd, dqdd = amp * np.sin(om * (t - plan.delay)), amp * om * np.cos(om * (t - plan.delay))
+        qm, vm = x[:, 0] * nf[:, 0], x[:, 1] * nf[:, 1]
+        if N == 0:
+            dq_del, dv_del = qm, vm
+        xdot = np.empty_like(x)
+        tau_all = np.empty((p, n))
+        s_all = np.empty((p, n))
+        for i in range(p):
+            xi = np.zeros(n)
+            dxi = np.zeros(n)
+            for j in range(p):
+                if a[i, j] == 0.0:
+                    continue
+                w = a[i, j] * lam0
+                if plan.protocol == "paper":
+                    xi = xi + w * (qm[i] - dq_del[j])
+                    dxi = dxi + w * (vm[i] - dv_del[j])
+                elif plan.protocol == "compensated":
+                    xi = xi + w * ((qm[i] - qd) - (dq_del[j] - qdd))
+                    dxi = dxi + w * ((vm[i] - dqd) - (dv_del[j] - dqdd))
+                else:
+                    xi = xi + w * (dq_del[i] - dq_del[j])
+                    dxi = dxi + w * (dv_del[i] - dv_del[j])
+            eta, deta = qm[i] - qd, vm[i] - dqd
+            z, sig = x[i, 2], x[i, 3]
+            s = deta + xi + lam * (eta + z)
+            base = ddqd - dxi - lam * (deta + xi)
+            dsig = np.zeros(n)
+            if plan.kind == "sosmc":
+                v = -Qg * sgn(lz @ np.concatenate([s, sig]))
+                dsig = -mu * mu * s - 2.0 * mu * sig + v
+                u = base + sig
+            elif plan.kind == "smc":
+                u = base - Kg * sgn(s)
+            if plan.kind == "passive":
+                tau = np.zeros(n)
+            else:
+                tau = np.asarray(Ce(qm[i], vm[i]), float) @ vm[i] + np.asarray(Ge(qm[i]), float).ravel()
+                tau = tau + np.asarray(Me(qm[i]), float) @ u
+            if lim is not None:
+                tau = np.clip(tau, -lim, lim)
+            qi, vi = x[i, 0], x[i, 1]
+            rhs_v = tau - np.asarray(Cp(qi, vi), float) @ vi - np.asarray(Gp(qi), float).ravel()
+            acc = np.linalg.solve(np.asarray(Mp(qi), float), rhs_v)
+            xdot[i] = (vi, acc, xi, dsig)
+            tau_all[i], s_all[i] = tau, s
+        return xdot, tau_all, s_all
+
+    start = time.perf_counter()
+    report_every = max(1, steps // 100)
+    for k in range(steps):
+        t = k * h
+        x = X[k]
+        Q[k], V[k] = x[:, 0], x[:, 1]
+        nf = f[k]
+        k1, TAU[k], S[k] = rhs(x, t, *delayed(k, 0.0), nf)
+        A[k] = k1[:, 1]
+        k2, _, _ = rhs(x + 0.5 * h * k1, t + 0.5 * h, *delayed(k, 0.5), nf)
+        k3, _, _ = rhs(x + 0.5 * h * k2, t + 0.5 * h, *delayed(k, 0.5), nf)
+        k4, _, _ = rhs(x + h * k3, t + h, *delayed(k, 1.0), nf)
+        X[k + 1] = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        if not np.all(np.isfinite(X[k + 1])):
+            raise ComputationError(f"simulation diverged (non-finite state) at t = {(k + 1) * h:g} s")
+        if progress is not None and (k + 1) % report_every == 0:
+            progress((k + 1) / steps)
+    Q[steps], V[steps] = X[steps, :, 0], X[steps, :, 1]
+    xd, TAU[steps], S[steps] = rhs(X[steps], steps * h, *delayed(steps, 0.0), f[steps])
+    A[steps] = xd[:, 1]
+    wall = time.perf_counter() - start
+    hist = _History(plan, steps, q0, v0, factors)
+    hist.q[:, 0], hist.dq[:, 0], hist.ddq[:, 0] = X[:, :, 0], X[:, :, 1], A
+    hist.z[:, 0], hist.sigma[:, 0] = X[:, :, 2], X[:, :, 3]
+    hist.tau[:, 0], hist.s[:, 0] = TAU, S
+    return hist, wall
+
+
+# --------------------------------------------------------------------------------------------
+# Public API
+# --------------------------------------------------------------------------------------------
+
+
+def _resolve(
+    cfg: Config,
+    protocol: str | None,
+    controller: str | None,
+    noise: float | None,
+    duration: float | None,
+    backend: str,
+) -> tuple[_Plan, int, float]:
+    if not isinstance(cfg, Config):
+        raise ConfigError(f"cfg: expected a stability.config.Config, found {type(cfg).__name__}")
+    proto = cfg.coupling.protocol if protocol is None else protocol
+    if proto not in PROTOCOLS:
+        raise ConfigError(f"protocol: expected one of {', '.join(PROTOCOLS)}, found {proto!r}")
+    kind = cfg.controller.kind if controller is None else controller
+    if kind not in KINDS:
+        raise ConfigError(f"controller: expected one of {', '.join(KINDS)}, found {kind!r}")
+    if backend not in BACKENDS:
+        raise ConfigError(f"backend: expected one of {', '.join(BACKENDS)}, found {backend!r}")
+    d = cfg.simulation.noise if noise is None else positive_float("noise", noise, allow_zero=True)
+    if d >= 1.0:
+        raise ConfigError(f"noise: expected a fraction in [0, 1), found {d:g}")
+    dur = cfg.simulation.duration if duration is None else positive_float("duration", duration)
+    plan = _plan(cfg, proto, kind, d > 0.0)
+    steps = round(dur / plan.h)
+    if steps < 1 or abs(steps * plan.h - dur) > 1e-9 * max(1.0, dur):
+        raise ConfigError(f"duration: expected a whole number of steps of {plan.h:g} s, found {dur:g}")
+    return plan, steps, d
+
+
+def _results(
+    cfg: Config,
+    plan: _Plan,
+    hist: _History,
+    steps: int,
+    d: float,
+    seeds: Sequence[int],
+    backend: str,
+    wall: float,
+    compile_time: float,
+) -> list[SimulationResult]:
+    t = np.arange(steps + 1) * plan.h
+    qd = _desired(plan, t)
+    window = min(cfg.simulation.metrics_window, float(t[-1]))
+    out = []
+    for b, seed in enumerate(seeds):
+        res = SimulationResult(
+            t=t,
+            q=hist.q[:, b].copy(),
+            dq=hist.dq[:, b].copy(),
+            z=hist.z[:, b].copy(),
+            sigma=hist.sigma[:, b].copy(),
+            s=hist.s[:, b].copy(),
+            tau=hist.tau[:, b].copy(),
+            qd=qd,
+            protocol=plan.protocol,
+            controller=plan.kind,
+            switching=plan.switching,
+            noise=d,
+            seed=int(seed),
+            step=plan.h,
+            delay=plan.delay,
+            backend=backend,
+            wall_time=wall / len(seeds),
+            compile_time=compile_time,
+        )
+        out.append(dataclasses.replace(res, metrics=compute_metrics(res, window)))
+    return out
+
+
+def simulate(
+    cfg: Config,
+    *,
+    protocol: str | None = None,
+    controller: str | None = None,
+    noise: float | None = None,
+    seed: int | None = None,
+    duration: float | None = None,
+    backend: str = "auto",
+    progress: Callable[[float], None] | None = None,
+    initial_velocity: Sequence[float] | None = None,
+) -> SimulationResult:
+    """Simulate the network of ``cfg`` (overrides by keyword) and compute its metrics.
+
+    Parameters
+    ----------
+    cfg
+        A validated configuration.
+    protocol, controller, noise, seed, duration
+        Override ``coupling.protocol``, ``controller.kind`` (also ``"passive"``: zero torque, for
+        checks of the plant), ``simulation.noise``, ``simulation.seed``, ``simulation.duration``.
+    backend
+        ``"auto"`` (JIT if a C compiler works, else the virtual machine), ``"jit"``, ``"vm"``, or
+        ``"numpy"`` (the slow independent reference).
+    progress
+        Called with the fraction done (0..1] after each chunk.
+    initial_velocity
+        :math:`\\dot q(0)` of every robot (default zero, as DESIGN §2); the history stays
+        :math:`\\dot q = 0` for :math:`t < 0`.
+
+    Raises
+    ------
+    ConfigError
+        Bad override, or ``simulation.step`` too large for the gains (see :func:`max_stable_step`).
+    ComputationError
+        The integrator could not be built or the state became non-finite.
+    """
+    plan, steps, d = _resolve(cfg, protocol, controller, noise, duration, backend)
+    sd = cfg.simulation.seed if seed is None else seed
+    if isinstance(sd, bool) or not isinstance(sd, (int, np.integer)) or sd < 0:
+        raise ConfigError(f"seed: expected a whole number >= 0, found {sd!r}")
+    v0 = None if initial_velocity is None else as_vector("initial_velocity", initial_velocity, _N)
+    q0, v0 = _initial(cfg, plan, v0)
+    factors = _noise_factors(d, int(sd), steps, plan.p)[None]
+    if backend == "numpy":
+        hist, wall = _run_numpy(plan, steps, q0, v0, factors, progress)
+        return _results(cfg, plan, hist, steps, d, [int(sd)], "numpy", wall, 0.0)[0]
+    t0 = time.perf_counter()
+    hit = _compile.cache_info().hits
+    comp = _select_backend(plan, backend)
+    compile_time = 0.0 if _compile.cache_info().hits > hit else time.perf_counter() - t0
+    hist, wall = _run_casadi(plan, comp, steps, q0, v0, factors, 1, progress)
+    return _results(cfg, plan, hist, steps, d, [int(sd)], comp.backend, wall, compile_time)[0]
+
+
+def simulate_batch(
+    cfg: Config,
+    seeds: Sequence[int],
+    *,
+    threads: int = 2,
+    protocol: str | None = None,
+    controller: str | None = None,
+    noise: float | None = None,
+    duration: float | None = None,
+    backend: str = "auto",
+    progress: Callable[[float], None] | None = None,
+) -> list[SimulationResult]:
+    """Many noise seeds at once: each chunk is CasADi's ``map`` of the chunk over the seeds.
+
+    Every run is the same as ``simulate(cfg, seed=s, ...)`` (bit for bit); ``wall_time`` of each
+    result is the batch's wall time divided by the number of seeds.
+    """
+    if backend == "numpy":
+        raise ConfigError("backend: expected auto, jit or vm for a batch, found 'numpy'")
+    plan, steps, d = _resolve(cfg, protocol, controller, noise, duration, backend)
+    seed_list = [int(s) for s in seeds]
+    if not seed_list or any(s < 0 for s in seed_list):
+        raise ConfigError(f"seeds: expected a non-empty list of whole numbers >= 0, found {list(seeds)!r}")
+    nthreads = int(threads)
+    if nthreads < 1:
+        raise ConfigError(f"threads: expected a whole number >= 1, found {threads!r}")
+    q0, v0 = _initial(cfg, plan, None)
+    factors = np.stack([_noise_factors(d, s, steps, plan.p) for s in seed_list])
+    t0 = time.perf_counter()
+    hit = _compile.cache_info().hits
+    comp = _select_backend(plan, backend)
+    compile_time = 0.0 if _compile.cache_info().hits > hit else time.perf_counter() - t0
+    hist, wall = _run_casadi(plan, comp, steps, q0, v0, factors, nthreads, progress)
+    return _results(cfg, plan, hist, steps, d, seed_list, comp.backend, wall, compile_time)
+
+
+# --------------------------------------------------------------------------------------------
+# The network's common mode (exact, for regular graphs) and the studies behind the report
+# --------------------------------------------------------------------------------------------
+
+
+def predicted_common_offset(cfg: Config, protocol: str | None = None) -> dict[str, Any]:
+    r"""Where the network-mean tracking error :math:`\bar\eta = \frac1p\sum_i \eta_i` settles (exact model).
+
+    With an exact model :math:`\varepsilon_i \to 0` (sliding reached, :math:`\dot\varepsilon =
+    -\lambda\varepsilon + s`), so :math:`\bar\eta \to -\bar z`. On a regular graph (every degree
+    :math:`d`) the mean of :math:`\dot z_i = \xi_i` closes on itself:
+
+    * ``symmetric``: :math:`\sum_i \xi_i \equiv 0`, so :math:`\bar z \equiv 0` and
+      :math:`\bar\eta \to 0`.
+    * ``compensated``: :math:`\dot{\bar z} = d\Lambda_0[\bar\eta(t) - \bar\eta(t-\tau)]` has the
+      characteristic root :math:`s = 0` for every :math:`\tau`; the invariant
+      :math:`J = \bar z + d\Lambda_0\int_{t-\tau}^t \bar z` gives the constant offset
+
+      .. math:: \bar\eta_\infty = \frac{d\Lambda_0\int_{-\tau}^0 (\bar q_0 - q_d(\theta))\,d\theta}
+                {1 + d\Lambda_0\tau}.
+
+    * ``paper``: the same root, plus the forcing :math:`d\Lambda_0[q_d(t) - q_d(t-\tau)]`: a
+      time-mean offset :math:`d\Lambda_0\tau\bar q_0/(1 + d\Lambda_0\tau)` and a periodic part of
+      amplitude :math:`|G(j\omega)|\,a`, :math:`G(s) = g(s)/(1+g(s))`,
+      :math:`g(s) = d\Lambda_0(1-e^{-s\tau})/s`.
+
+    Returns plain data: ``regular`` (False: no closed form, the other entries are None),
+    ``offset`` and ``periodic_amplitude`` per joint (rad).
+    """
+    proto = cfg.coupling.protocol if protocol is None else protocol
+    if proto not in PROTOCOLS:
+        raise ConfigError(f"protocol: expected one of {', '.join(PROTOCOLS)}, found {proto!r}")
+    deg = cfg.network.adjacency_matrix.sum(axis=1)
+    regular = bool(np.allclose(deg, deg[0], rtol=1e-12, atol=0.0))
+    out: dict[str, Any] = {"protocol": proto, "regular": regular, "offset": None, "periodic_amplitude": None}
+    if not regular:
+        return out
+    g = float(deg[0]) * np.array(cfg.coupling.lambda0)
+    tau = cfg.coupling.tau
+    amp, om = np.array(cfg.trajectory.amplitude), np.array(cfg.trajectory.omega)
+    q_bar0 = np.array(cfg.robot.q0) + cfg.network.offset * (cfg.network.robots - 1) / 2.0
+    zero = np.zeros(_N)
+    if proto == "symmetric":
+        offset, periodic = zero, zero
+    elif proto == "compensated":
+        with np.errstate(invalid="ignore", divide="ignore"):
+            integral = np.where(om != 0.0, amp * (np.cos(om * tau) - 1.0) / np.where(om != 0, om, 1.0), 0.0)
+        offset = g * (tau * q_bar0 - integral) / (1.0 + g * tau)
+        periodic = zero
+    else:
+        offset = g * tau * q_bar0 / (1.0 + g * tau)
+        jw = 1j * np.where(om != 0.0, om, 1.0)
+        gs = np.where(om != 0.0, g * (1.0 - np.exp(-jw * tau)) / jw, g * tau)
+        periodic = np.where(om != 0.0, np.abs(gs / (1.0 + gs)) * np.abs(amp), 0.0)
+    out["offset"] = offset.tolist()
+    out["periodic_amplitude"] = np.asarray(periodic, dtype=float).tolist()
+    return out
+
+
+def _decimate(n_samples: int, target: int = 2000) -> slice:
+    return slice(None, None, max(1, n_samples // target))
+
+
+def chattering_study(cfg: Config, **kwargs: Any) -> dict[str, Any]:
+    """Classical SMC against SOSMC on the same network (paper Fig. 7): metrics and torque traces.
+
+    ``kwargs`` go to :func:`simulate` (e.g. ``duration``, ``backend``). Returns plain data:
+    per controller the metrics dictionary, the ratios SMC/SOSMC of the chattering indices
+    (network means), and decimated torque traces of robot 1 for the figure.
+    """
+    runs = {kind: simulate(cfg, controller=kind, **kwargs) for kind in ("smc", "sosmc")}
+    sl = _decimate(runs["smc"].t.size)
+    out: dict[str, Any] = {kind: r.metrics.to_dict() for kind, r in runs.items() if r.metrics is not None}
+    m_smc, m_sos = runs["smc"].metrics, runs["sosmc"].metrics
+    if m_smc is not None and m_sos is not None:
+        out["tv_ratio"] = float(np.mean(m_smc.chattering_tv) / np.mean(m_sos.chattering_tv))
+        out["hf_smc"] = float(np.mean(m_smc.chattering_hf))
+        out["hf_sosmc"] = float(np.mean(m_sos.chattering_hf))
+    out["series"] = {
+        "t": runs["smc"].t[sl].tolist(),
+        **{f"tau_{kind}": r.tau[sl, 0, :].tolist() for kind, r in runs.items()},
+    }
+    out["backend"] = runs["sosmc"].backend
+    return out
+
+
+def noise_study(cfg: Config, levels: Sequence[float] = (0.0, 0.05, 0.1, 0.2, 0.3), **kwargs: Any) -> dict[str, Any]:
+    """Tracking under multiplicative measurement noise of each level (paper Figs. 3–6).
+
+    Returns plain data: the levels, per level the metrics dictionary and a decimated trace of
+    robot 1's tracking error, and the network-mean tracking RMS per level.
+    """
+    out: dict[str, Any] = {"levels": [], "metrics": [], "tracking_rms_mean": [], "series": {}}
+    t_list: list[float] | None = None
+    for d in levels:
+        r = simulate(cfg, noise=float(d), **kwargs)
+        sl = _decimate(r.t.size)
+        if t_list is None:
+            t_list = r.t[sl].tolist()
+        out["levels"].append(float(d))
+        out["metrics"].append(r.metrics.to_dict() if r.metrics is not None else None)
+        out["tracking_rms_mean"].append(float(np.mean(r.metrics.tracking_rms)) if r.metrics is not None else None)
+        out["series"][f"{float(d):g}"] = r.eta[sl, 0, :].tolist()
+        out["backend"] = r.backend
+    out["series"]["t"] = t_list
+    return out
+
+
+def sync_study(cfg: Config, protocols: Sequence[str] = PROTOCOLS, **kwargs: Any) -> dict[str, Any]:
+    """Synchronisation and common-mode offset of each protocol (paper Figs. 8–10).
+
+    Per protocol: the metrics, the synchronisation error :math:`\\sqrt{\\frac1p\\sum_i\\|q_i -
+    \\bar q\\|^2}` against time (decimated), the measured network-mean tracking error over the
+    metrics window next to :func:`predicted_common_offset`, and :math:`\\max_t|\\sum_i z_i|`.
+    """
+    out: dict[str, Any] = {}
+    for proto in protocols:
+        r = simulate(cfg, protocol=proto, **kwargs)
+        sl = _decimate(r.t.size)
+        dev = r.q - r.q.mean(axis=1, keepdims=True)
+        sync = np.sqrt(np.mean(np.sum(dev**2, axis=2), axis=1))
+        out[proto] = {
+            "metrics": r.metrics.to_dict() if r.metrics is not None else None,
+            "t": r.t[sl].tolist(),
+            "sync_error": sync[sl].tolist(),
+            "mean_tracking_error": r.eta.mean(axis=1)[sl].tolist(),
+            "measured_offset": r.metrics.mean_tracking.tolist() if r.metrics is not None else None,
+            "predicted": predicted_common_offset(cfg, proto),
+            "max_abs_sum_z": float(np.max(np.abs(r.z.sum(axis=1)))),
+            "backend": r.backend,
+        }
+    return out
