@@ -436,9 +436,7 @@ class _QuadForm:
                 self.blocks[ia][ib] = self.blocks[ia][ib] + other.blocks[i][j]
 
     def condition(self, name: str, sense: str) -> Condition:
-        blocks = tuple(
-            tuple(sp.expand(e).xreplace(self.sym_repl) for e in row) for row in self.blocks
-        )
+        blocks = tuple(tuple(sp.expand(e).xreplace(self.sym_repl) for e in row) for row in self.blocks)
         return Condition(name, self.names, blocks, sense)
 
 
@@ -532,9 +530,7 @@ def derive(functional: Functional) -> LMITemplate:
         spec = term.matrix
         if isinstance(term, QuadraticTerm):
             if spec.blocks != len(term.state):
-                raise ConfigError(
-                    f"QuadraticTerm {spec.name}: expected {len(term.state)} blocks, found {spec.blocks}"
-                )
+                raise ConfigError(f"QuadraticTerm {spec.name}: expected {len(term.state)} blocks, found {spec.blocks}")
             for i, si in enumerate(term.state):
                 for j, sj in enumerate(term.state):
                     d = get(sj).derivative
@@ -572,8 +568,7 @@ def derive(functional: Functional) -> LMITemplate:
             bound_steps.append(
                 Step(
                     f"{label} inequality (Bessel–Legendre order {term.order}) on {spec.name}",
-                    f"-τ∫ ẏᵀ{spec.name}ẏ ≤ -Σ_{{k=0}}^{{{term.order}}} (2k+1) ϑ_kᵀ{spec.name}ϑ_k,"
-                    " ϑ_k = ∫ ℓ_k(s) ẏ(s) ds",
+                    f"-τ∫ ẏᵀ{spec.name}ẏ ≤ -Σ_{{k=0}}^{{{term.order}}} (2k+1) ϑ_kᵀ{spec.name}ϑ_k, ϑ_k = ∫ ℓ_k(s) ẏ(s) ds",
                     step_form.condition(f"bound {spec.name}", NEGATIVE),
                 )
             )
@@ -592,9 +587,7 @@ def derive(functional: Functional) -> LMITemplate:
     conditions = [total.condition("derivative", NEGATIVE)]
     if state:
         positivity = pos.condition("positivity", POSITIVE)
-        steps.append(
-            Step("positivity", "V ≥ ξᵀ(P + τ Σ_k (2k+1) Bessel bounds of the integral terms)ξ", positivity)
-        )
+        steps.append(Step("positivity", "V ≥ ξᵀ(P + τ Σ_k (2k+1) Bessel bounds of the integral terms)ξ", positivity))
         conditions.append(positivity)
     conditions.extend(integral_conditions)
     return LMITemplate(
@@ -710,10 +703,7 @@ def template(method: str, order: int | None = None) -> LMITemplate:
         if order is None:
             raise ConfigError("order: expected an integer >= 0 for method 'bessel-legendre', found None")
         return bessel_legendre(order)
-    raise ConfigError(
-        "method: expected one of 'bessel-legendre', 'jensen', 'wirtinger', 'delay-independent',"
-        f" found {method!r}"
-    )
+    raise ConfigError(f"method: expected one of 'bessel-legendre', 'jensen', 'wirtinger', 'delay-independent', found {method!r}")
 
 
 # --------------------------------------------------------------------------- compilation
@@ -855,9 +845,7 @@ class CompiledTemplate:
                 if t.vtransposed:
                     d = d.T
                 c = self._scalars(scalars, t.coeff)
-                grid[t.row][t.col] += c * (
-                    self._product(t.left, system, size) @ d @ self._product(t.right, system, size)
-                )
+                grid[t.row][t.col] += c * (self._product(t.left, system, size) @ d @ self._product(t.right, system, size))
             out[cond.name] = np.block(grid)
         return out
 
@@ -967,9 +955,7 @@ def compile_template(tmpl: LMITemplate) -> CompiledTemplate:
                         if free:
                             raise ComputationError(f"compile: unknown scalar symbols {free} in {part}")
                         coeff_fns[coeff] = sp.lambdify(scalar_syms, coeff, "math")
-                    terms.append(
-                        _Term(i, j, coeff, tuple(factors[:k]), spec_name, vblock, vt, tuple(factors[k + 1 :]))
-                    )
+                    terms.append(_Term(i, j, coeff, tuple(factors[:k]), spec_name, vblock, vt, tuple(factors[k + 1 :])))
         conds.append(_CompiledCondition(cond.name, cond.sense, len(cond.block_names), tuple(terms)))
     return CompiledTemplate(
         template=tmpl,

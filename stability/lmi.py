@@ -281,9 +281,7 @@ def _method_key(t: lkf.LMITemplate) -> tuple[str, int | None]:
     return ("delay-independent", None) if t.method == "delay-independent" else ("bessel-legendre", t.order)
 
 
-def condition_margins(
-    template_or_result: Any, A: Any, B: Any, tau: float, matrices: Mapping[str, Any]
-) -> dict[str, float]:
+def condition_margins(template_or_result: Any, A: Any, B: Any, tau: float, matrices: Mapping[str, Any]) -> dict[str, float]:
     r"""NumPy margin of every condition.
 
     The margin is :math:`\lambda_{\min}(-X)` for ``X ≺ 0`` and :math:`\lambda_{\min}(X)` for ``X ≻ 0``.
@@ -311,9 +309,7 @@ def condition_margins(
     return out
 
 
-def recheck(
-    template_or_result: Any, A: Any, B: Any, tau: float, matrices: Mapping[str, Any], epsilon: float
-) -> dict[str, float]:
+def recheck(template_or_result: Any, A: Any, B: Any, tau: float, matrices: Mapping[str, Any], epsilon: float) -> dict[str, float]:
     r"""Independent re-check: condition name → slack :math:`\text{margin} - \varepsilon(1 - 10^{-3})`.
 
     The certificate is accepted only if every slack is ``>= 0``; see :func:`condition_margins`.
@@ -432,8 +428,7 @@ def _judge(
             )
         return done(
             INCONCLUSIVE,
-            f"{solved.words} with t*={solved.t:.3e}, but the NumPy re-check fails: {listing(failing)}"
-            f" (required {need:.3e})",
+            f"{solved.words} with t*={solved.t:.3e}, but the NumPy re-check fails: {listing(failing)} (required {need:.3e})",
         )
     if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
         return done(NOT_CERTIFIED, f"LMI infeasible for this τ: {solved.words}")

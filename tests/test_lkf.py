@@ -351,9 +351,7 @@ def test_compiled_paths_agree_and_are_linear(method, order):
         k = ref.shape[0]
         np.testing.assert_allclose((g @ x1).reshape(k, k, order="F"), ref, rtol=1e-12, atol=1e-12)
         # linear (affine with zero offset) in the decision matrices, checked on sympy's expression
-        np.testing.assert_allclose(
-            lam(a, b, tau, combo), 0.3 * ref - 1.7 * lam(a, b, tau, m2), rtol=1e-12, atol=1e-11
-        )
+        np.testing.assert_allclose(lam(a, b, tau, combo), 0.3 * ref - 1.7 * lam(a, b, tau, m2), rtol=1e-12, atol=1e-11)
         np.testing.assert_allclose(e2[cond.name], lam(a, b, tau, m2), rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose((g @ x2).reshape(k, k, order="F"), e2[cond.name], rtol=1e-12, atol=1e-12)
         assert lam(a, b, tau, {kk: np.zeros_like(v) for kk, v in m1.items()}).any() == 0

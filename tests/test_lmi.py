@@ -8,7 +8,7 @@ import cvxpy as cp
 import numpy as np
 import pytest
 
-from stability import lmi
+from stability import lkf, lmi
 from stability.exceptions import ConfigError, DimensionError
 
 A2 = np.array([[-2.0, 0.0], [0.0, -0.9]])
@@ -60,8 +60,8 @@ def test_scalar_pure_delay():
         s = lmi.max_certified_tau(a, b, method=method, order=order, tol=1e-3)
         found[method] = s.tau_max
         assert s.tau_max <= math.pi / 2
-        # sane fraction: Jensen is the most conservative, still well above half the margin
-        assert s.tau_max >= 0.6 * math.pi / 2, (method, s.tau_max)
+        # sane fraction: Jensen is the most conservative (its bound here is √2 ≈ 0.90·π/2)
+        assert s.tau_max >= 0.85 * math.pi / 2, (method, s.tau_max)
     assert found["jensen"] <= found["wirtinger"] <= found["bessel-legendre"] + 1e-3
     s = lmi.max_certified_tau(a, b, method="delay-independent")
     assert s.tau_max == 0.0 and not s.results[0].certified
@@ -103,6 +103,8 @@ def test_recheck_rejects_a_violation_of_1e_minus_9():
     assert r.certified
     slack = lmi.recheck(r, A2, B2, 4.0, r.matrices, eps)
     assert min(slack.values()) >= 0.0
+    # the template itself is accepted in place of the result
+    assert lmi.recheck(lkf.bessel_legendre(1), A2, B2, 4.0, r.matrices, eps) == slack
     need = eps * lmi.RECHECK_FRACTION
     for name in ("S", "R"):
         mats = {k: v.copy() for k, v in r.matrices.items()}
