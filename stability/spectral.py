@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from stability.exceptions import ComputationError
+from stability.exceptions import ComputationError, ConfigError
 from stability.validation import as_matrix, positive_float
 
 __all__ = [
@@ -55,11 +55,13 @@ __all__ = [
 
 # Collocation degrees tried in turn; the sequence grows by ~1.5 so that two consecutive degrees
 # differ enough for a stagnation test to mean convergence.
-_DEGREES = (12, 18, 27, 40, 60, 90, 135, 200, 300, 450)
+_DEGREES = (12, 18, 27, 40, 60, 90, 135, 200, 300, 450, 675, 1000)
 _DEGREE_TOL = 1e-10  # relative movement of the rightmost eigenvalues between two degrees
-_MAX_COLLOCATION_SIZE = 6000  # (N + 1) n cap; above it the degree stops growing
+_MAX_COLLOCATION_SIZE = 3000  # (N + 1) n cap; above it the degree stops growing
+# Only collocation eigenvalues with |mu| <= _RESOLVED * N are used: Chebyshev collocation resolves
+# e^{mu theta} on [-1, 0] for |mu| well below N, and its spurious eigenvalues sit near |mu| ~ 2N.
+_RESOLVED = 0.4
 _NEWTON_MAXIT = 40
-_NEWTON_MAX_MOVE = 1e-6  # relative distance a converged collocation eigenvalue may move under Newton
 _RESIDUAL_TOL = 1e-11  # relative smallest singular value of Delta accepted as "a root"
 _RANK_RTOL = 1e-9  # relative tolerance on singular values of A + B for the structural zeros
 _AXIS_RTOL = 1e-9  # |Re s| below this (times the problem scale) counts as "on the axis"
@@ -94,6 +96,10 @@ class RootSet:
         Collocation candidates among the requested ones whose Newton polish did not converge.
     tau
         The delay.
+    complete_right_of
+        Every root with real part :math:`\\ge` this value is among ``roots`` (or ``dropped``), by
+        the bound :math:`|s| \\le \\|A\\|_2 + \\|B\\|_2 e^{-\tau\\operatorname{Re}s}` on the roots and
+        the disc resolved by the collocation.
     """
 
     roots: np.ndarray
@@ -103,6 +109,7 @@ class RootSet:
     degree_converged: bool
     dropped: np.ndarray
     tau: float
+    complete_right_of: float
 
 
 @dataclass(frozen=True)
@@ -345,49 +352,123 @@ def _take_rightmost(ev: np.ndarray, count: int) -> np.ndarray:
     ev = _sort_roots(ev)
     k = min(count, ev.size)
     # do not cut a conjugate pair in two
-    if 0 < k < ev.size and abs(ev[k - 1].imag) > 0 and abs(ev[k] - np.conj(ev[k - 1])) <= 1e-8 * max(
-        1.0, abs(ev[k])
-    ):
+    if 0 < k < ev.size and abs(ev[k - 1].imag) > 0 and abs(ev[k] - np.conj(ev[k - 1])) <= 1e-8 * max(1.0, abs(ev[k])):
         k += 1
     return ev[:k]
 
 
 def _moved(new: np.ndarray, old: np.ndarray) -> float:
+    """Largest relative distance from a point of ``new`` to ``old`` and back (inf if sizes differ)."""
+    if new.size != old.size:
+        return math.inf
     if new.size == 0:
         return 0.0
-    dist = np.min(np.abs(new[:, None] - old[None, :]), axis=1)
-    return float(np.max(dist / np.maximum(1.0, np.abs(new))))
+    d = np.abs(new[:, None] - old[None, :])
+    there = np.min(d, axis=1) / np.maximum(1.0, np.abs(new))
+    back = np.min(d, axis=0) / np.maximum(1.0, np.abs(old))
+    return float(max(np.max(there), np.max(back)))
 
 
-def characteristic_roots(A: Any, B: Any, tau: Any, *, count: int = 8, degree: int | None = None) -> RootSet:
+def _roots_in_disc(At: np.ndarray, Bt: np.ndarray, centre: complex, radius: float) -> int:
+    r"""Number of roots in a small disc by the argument principle, :math:`\frac{1}{2\pi j}\oint f'/f`."""
+    n = At.shape[0]
+    K = 24
+    phi = 2 * np.pi * np.arange(K) / K
+    total = 0.0 + 0.0j
+    for p in phi:
+        mu = centre + radius * np.exp(1j * p)
+        e = np.exp(-mu)
+        X = np.linalg.solve(mu * np.eye(n) - At - Bt * e, np.eye(n) + Bt * e)
+        total += np.trace(X) * radius * np.exp(1j * p)  # h(mu) dmu / (j dphi)
+    return round((total / K).real)
+
+
+def _polish(At: np.ndarray, Bt: np.ndarray, raw: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """Newton-polish collocation eigenvalues; return (roots, dropped) in the normalised variable."""
+    kept: list[complex] = []
+    dropped: list[complex] = []
+    for m0 in raw:
+        mu, ok = _newton(At, Bt, m0)
+        if ok:
+            res = _sigma_min(mu * np.eye(At.shape[0]) - At - Bt * np.exp(-mu))
+            ok = res <= _RESIDUAL_TOL * (abs(mu) + scale * (1.0 + abs(np.exp(-mu))))
+        (kept if ok else dropped).append(mu if ok else m0)
+    # several inaccurate eigenvalues may polish to the same root; keep as many copies as the
+    # argument principle counts roots there
+    roots = np.array(kept, dtype=complex)
+    out: list[complex] = []
+    used = np.zeros(roots.size, dtype=bool)
+    for i in range(roots.size):
+        if used[i]:
+            continue
+        near = np.abs(roots - roots[i]) <= 1e-8 * max(1.0, abs(roots[i]))
+        near &= ~used
+        used |= near
+        m = int(np.sum(near))
+        if m > 1:
+            true_m = _roots_in_disc(At, Bt, roots[i], 1e-5 * max(1.0, abs(roots[i])))
+            dropped.extend([roots[i]] * max(0, m - true_m))
+            m = min(m, max(true_m, 1))
+        out.extend([roots[i]] * m)
+    return np.array(out, dtype=complex), np.array(dropped, dtype=complex)
+
+
+def characteristic_roots(
+    A: Any,
+    B: Any,
+    tau: Any,
+    *,
+    count: int = 8,
+    degree: int | None = None,
+    complete_to: float | None = None,
+    strict_count: bool = True,
+) -> RootSet:
     r"""Rightmost ``count`` roots of :math:`\det(sI - A - Be^{-s\tau}) = 0` with evidence.
 
     With :math:`\mu = s\tau` the problem becomes :math:`\det(\mu I - A\tau - B\tau e^{-\mu}) = 0`
     (delay 1).  Its solution operator's generator on :math:`[-1, 0]` is collocated at :math:`N + 1`
     Chebyshev nodes; the eigenvalues of the resulting :math:`(N+1)n` matrix approximate the
-    rightmost roots with spectral accuracy (Breda, Maset & Vermiglio 2005).
+    rightmost roots with spectral accuracy (Breda, Maset & Vermiglio 2005).  Only eigenvalues with
+    :math:`|\mu| \le 0.4N` are used (resolved modes; the spurious ones sit near :math:`|\mu| \approx 2N`).
 
-    Degree choice (``degree=None``): :math:`N` runs through 12, 18, 27, 40, 60, 90, ... and stops at
-    the first :math:`N` whose ``count`` rightmost eigenvalues each lie within ``1e-10`` (relative to
-    :math:`\max(1, |\mu|)`) of an eigenvalue of the previous degree.  The growth stops when
-    :math:`(N+1)n` would exceed 6000; ``degree_converged`` then says False.
-
-    Every candidate is then polished by Newton's method on :math:`u = \det\Delta / (\det\Delta)'`
+    Each candidate is polished by Newton's method on :math:`u = \det\Delta/(\det\Delta)'`
     (quadratic convergence, also at semisimple repeated roots).  A candidate whose polish does not
-    converge, moves by more than ``1e-6`` (relative), or ends with a relative residual
-    :math:`\sigma_{\min}(\Delta(s))/(|s| + \|A\| + \|B\||e^{-s\tau}|)` above ``1e-11`` is dropped and
-    listed in ``dropped``.  With :math:`\tau = 0` the roots are the eigenvalues of :math:`A + B`.
+    converge or ends with a relative residual
+    :math:`\sigma_{\min}(\Delta)/(|\mu| + \|A\tau\| + \|B\tau\||e^{-\mu}|)` above ``1e-11`` is
+    dropped (listed in ``dropped``); candidates polishing to one root are kept only as often as the
+    argument principle counts roots there.
+
+    Degree choice (``degree=None``): :math:`N` runs through 12, 18, 27, 40, 60, 90, ... and stops
+    at the first :math:`N` at which (i) the polished rightmost roots agree with those of the
+    previous degree to ``1e-10`` (relative) and (ii) every root with
+    :math:`\operatorname{Re}\mu \ge \max(\mu_{\text{last}}, r)` lies in the resolved disc, by the
+    bound :math:`\operatorname{dist}(\mu, W(A\tau)) \le \|B\tau\|e^{-\operatorname{Re}\mu}` (:math:`W` the
+    numerical range, enclosed in a box) and :math:`|\mu| \le \|A\tau\| + \|B\tau\|e^{-\operatorname{Re}\mu}`;
+    :math:`r` is
+    ``complete_to * tau`` or -1 by default.  (The polished roots rather than the raw eigenvalues are
+    compared: eigenvalues deep in the left half-plane are ill-conditioned, amplified by
+    :math:`e^{|\operatorname{Re}\mu|}`, and never settle to 1e-10, while their polished values do.)
+    The growth stops when :math:`(N+1)n` would exceed 3000; ``degree_converged`` then says False.
 
     Parameters
     ----------
     A, B
         Real square matrices of equal shape.
     tau
-        Delay, finite and :math:`\ge 0`.
+        Delay, finite and :math:`\ge 0`.  With :math:`\tau = 0` the roots are the eigenvalues of
+        :math:`A + B`.
     count
         Number of roots wanted (one more when the last one's conjugate would be cut off).
     degree
         Fixed Chebyshev degree :math:`N` (no adaptation), for experiments.
+    complete_to
+        Real part (in units of :math:`s`) to the right of which the list must be complete.
+    strict_count
+        Keep raising the degree (up to the size cap) until ``count`` roots are resolved.  With
+        False, fewer roots are accepted once every root right of ``complete_to`` (default
+        :math:`-1/\tau`) is certainly listed; at small :math:`\tau` the remaining roots lie so far
+        left (:math:`\operatorname{Re}\mu \approx -\log(|\mu| / \|B\tau\|)`) that no
+        affordable degree resolves them.
 
     Returns
     -------
@@ -396,65 +477,88 @@ def characteristic_roots(A: Any, B: Any, tau: Any, *, count: int = 8, degree: in
     a, b = _system(A, B)
     t = positive_float("tau", tau, allow_zero=True)
     if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1:
-        from stability.exceptions import ConfigError
-
         raise ConfigError(f"count: expected an integer >= 1, found {count!r}")
     if degree is not None and (isinstance(degree, bool) or not isinstance(degree, (int, np.integer)) or degree < 2):
-        from stability.exceptions import ConfigError
-
         raise ConfigError(f"degree: expected an integer >= 2 or None, found {degree!r}")
     n = a.shape[0]
     if t == 0.0:
         ev = _take_rightmost(np.linalg.eigvals(a + b), count)
         res = np.array([_sigma_min(_delta(a, b, s, 0.0)) for s in ev])
         rel = res / (np.abs(ev) + np.linalg.norm(a, 2) + np.linalg.norm(b, 2) + 1e-300)
-        return RootSet(ev, res, rel, 0, True, np.zeros(0, dtype=complex), 0.0)
+        return RootSet(ev, res, rel, 0, True, np.zeros(0, dtype=complex), 0.0, -math.inf)
 
     At, Bt = a * t, b * t
+    nA, nB = float(np.linalg.norm(At, 2)), float(np.linalg.norm(Bt, 2))
+    scale = nA + nB
+    r_req = -1.0 if complete_to is None else min(-1.0, float(complete_to) * t)
+
+    # numerical range of A tau in the box [h1, h2] x j[-k, k]; a root has
+    # sigma_min(mu I - A tau) <= |B tau| e^{-Re mu}, hence dist(mu, W(A tau)) <= |B tau| e^{-Re mu}
+    herm = np.linalg.eigvalsh(0.5 * (At + At.T))
+    h1, h2 = float(herm[0]), float(herm[-1])
+    k = float(np.max(np.abs(np.linalg.eigvalsh(0.5j * (At - At.T))))) if n > 1 else 0.0
+
+    def reach(r: float) -> float:
+        """Upper bound on |mu| over the roots with Re mu >= r."""
+        d = nB * math.exp(-r) if nB > 0 else 0.0
+        lo, hi = max(r, h1 - d), h2 + d
+        if lo > hi:
+            return 0.0
+        box = math.hypot(max(abs(lo), abs(hi)), k + d)
+        return min(nA + d, box)
+
+    def guard_for(radius: float) -> float:
+        """Smallest r such that every root with Re mu >= r lies in |mu| <= radius."""
+        lo, hi = -60.0, 60.0
+        if reach(hi) > radius:
+            return math.inf
+        if reach(lo) <= radius:
+            return -math.inf if nB == 0.0 else lo
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (lo, mid) if reach(mid) <= radius else (mid, hi)
+        return hi
+
+    def attempt(N: int) -> tuple[np.ndarray, np.ndarray, float]:
+        ev = np.linalg.eigvals(_generator(At, Bt, N))
+        radius = _RESOLVED * N
+        raw = _take_rightmost(ev[np.abs(ev) <= radius], count)
+        roots, dropped = _polish(At, Bt, raw, scale)
+        return _sort_roots(roots), dropped, guard_for(radius)
+
     if degree is not None:
         N = int(degree)
-        mu_raw = _take_rightmost(np.linalg.eigvals(_generator(At, Bt, N)), count)
+        mu, dropped, guard = attempt(N)
         converged_degree = False
     else:
-        prev = None
-        mu_raw = np.zeros(0, dtype=complex)
+        prev: np.ndarray | None = None
         converged_degree = False
         N = _DEGREES[0]
-        for N in _DEGREES:
-            if prev is not None and (N + 1) * n > _MAX_COLLOCATION_SIZE:
-                N = prev_N
-                break
-            ev = np.linalg.eigvals(_generator(At, Bt, N))
-            mu_raw = _take_rightmost(ev, count)
-            if prev is not None and _moved(mu_raw, prev) <= _DEGREE_TOL:
+        for trial in _DEGREES:
+            if prev is not None and (trial + 1) * n > _MAX_COLLOCATION_SIZE:
+                break  # keep the last degree computed
+            N = trial
+            mu, dropped, guard = attempt(N)
+            last = mu[-1].real if mu.size >= count else -math.inf
+            enough = mu.size >= count or not strict_count
+            if prev is not None and _moved(mu, prev) <= _DEGREE_TOL and guard <= max(last, r_req) and enough:
                 converged_degree = True
                 break
-            prev, prev_N = ev, N
+            prev = mu
 
-    kept, dropped = [], []
-    normA, normB = float(np.linalg.norm(a, 2)), float(np.linalg.norm(b, 2))
-    for m0 in mu_raw:
-        mu, ok = _newton(At, Bt, m0)
-        s = mu / t
-        moved = abs(mu - m0) / max(1.0, abs(m0))
-        res = _sigma_min(_delta(a, b, s, t))
-        rel = res / (abs(s) + normA + normB * abs(np.exp(-s * t)))
-        if ok and moved <= _NEWTON_MAX_MOVE and rel <= _RESIDUAL_TOL:
-            kept.append((s, res, rel))
-        else:
-            dropped.append(m0 / t)
-    kept.sort(key=lambda item: (-item[0].real, -item[0].imag))
-    roots = np.array([k[0] for k in kept], dtype=complex)
     # Newton breaks exact conjugate symmetry at rounding level; restore it for the user
-    roots = _symmetrise(roots)
+    roots = _symmetrise(mu / t)
+    res = np.array([_sigma_min(_delta(a, b, s, t)) for s in roots])
+    rel = res / (np.abs(roots) + (nA + nB * np.abs(np.exp(-roots * t))) / t)
     return RootSet(
         roots=roots,
-        residuals=np.array([k[1] for k in kept]),
-        relative_residuals=np.array([k[2] for k in kept]),
+        residuals=res,
+        relative_residuals=rel,
         degree=int(N),
         degree_converged=converged_degree,
-        dropped=np.array(dropped, dtype=complex),
+        dropped=dropped / t,
         tau=t,
+        complete_right_of=float(guard / t),
     )
 
 
@@ -505,9 +609,22 @@ def _check_dropped(rs: RootSet) -> None:
 def spectral_abscissa(A: Any, B: Any, tau: Any) -> float:
     r"""Largest real part of the characteristic roots (structural zero roots included).
 
-    Use :func:`is_stable` for the abscissa modulo the structural zeros.
+    The rightmost root is certified to be the rightmost one: the collocation degree is raised until
+    it lies right of ``complete_right_of`` (see :func:`characteristic_roots`).  Use
+    :func:`is_stable` for the abscissa modulo the structural zeros.
     """
-    return float(rightmost_roots(A, B, tau, count=4)[0].real)
+    a, b = _system(A, B)
+    t = positive_float("tau", tau, allow_zero=True)
+    target = None
+    for _ in range(4):
+        rs = characteristic_roots(a, b, t, count=4, strict_count=False, complete_to=target)
+        _check_dropped(rs)
+        if rs.roots.size and rs.roots[0].real >= rs.complete_right_of:
+            return float(rs.roots[0].real)
+        if not rs.roots.size:
+            break
+        target = rs.roots[0].real - 1.0 / max(t, 1e-300)
+    raise ComputationError(f"spectral abscissa at tau={t:g}: the rightmost root could not be certified")
 
 
 def _remove_structural(roots: np.ndarray, g: int, scale: float, tau: float) -> np.ndarray:
@@ -526,19 +643,24 @@ def _remove_structural(roots: np.ndarray, g: int, scale: float, tau: float) -> n
 
 
 def _nonstructural_roots(a: np.ndarray, b: np.ndarray, t: float, g: int, count: int) -> tuple[np.ndarray, np.ndarray]:
-    """Roots with the structural zeros removed; ``count`` grows until a root with Re < 0 closes the list."""
+    """Roots with the structural zeros removed.
+
+    ``count`` grows until the list ends with a root of real part below the axis tolerance, so that
+    every root in the closed right half-plane (the structural zeros included) is in it.
+    """
     n = a.shape[0]
     scale = _scale(a, b)
     c = count + g
     while True:
-        rs = characteristic_roots(a, b, t, count=c)
+        rs = characteristic_roots(a, b, t, count=c, strict_count=False)
         _check_dropped(rs)
-        others = _remove_structural(rs.roots, g, scale, t)
-        complete = t == 0.0 and c >= n
-        if complete or (others.size and others[-1].real < -_AXIS_RTOL * scale) or c > 400:
-            if not complete and not (others.size and others[-1].real < -_AXIS_RTOL * scale):
-                raise ComputationError(f"roots at tau={t:g}: more than 400 roots in the closed right half-plane")
-            return others, rs.roots
+        closed = (t == 0.0 and rs.roots.size >= n) or (
+            rs.complete_right_of < -_AXIS_RTOL * scale and (rs.roots.size < c or rs.roots[-1].real < -_AXIS_RTOL * scale)
+        )
+        if closed:
+            return _remove_structural(rs.roots, g, scale, t), rs.roots
+        if c > 400:
+            raise ComputationError(f"roots at tau={t:g}: more than 400 roots in the closed right half-plane")
         c *= 2
 
 
@@ -735,9 +857,7 @@ def _root_derivatives(a: np.ndarray, b: np.ndarray, s: complex, tau: float, m: i
     Ds = W.conj().T @ (np.eye(n) + tau * b * e) @ V
     Dt = W.conj().T @ (s * b * e) @ V
     if np.linalg.cond(Ds) > 1e10:
-        raise ComputationError(
-            f"crossing at s={s:.6g}, tau={tau:.6g}: the root is not semisimple; direction undefined"
-        )
+        raise ComputationError(f"crossing at s={s:.6g}, tau={tau:.6g}: the root is not semisimple; direction undefined")
     return np.linalg.eigvals(-np.linalg.solve(Ds, Dt))
 
 
@@ -765,10 +885,15 @@ def _zero_events(a: np.ndarray, b: np.ndarray, g: int) -> tuple[list[float], boo
     probes = rng.uniform(0.3, 3.0, size=2)
     if all(np.linalg.svd(P0 + t * P1, compute_uv=False)[-1] <= 1e-12 * _scale(a, b) for t in probes):
         return [], True
-    lam = scipy.linalg.eigvals(P0, -P1)
+    # rounding noise in W^T B V (exactly 0 for a Laplacian) would put an event near 1e16
+    P1 = np.where(np.abs(P1) <= 1e-12 * _scale(a, b), 0.0, P1)
+    alpha, beta = scipy.linalg.eigvals(P0, -P1, homogeneous_eigvals=True)
     ev = []
-    for t in lam:
-        if np.isfinite(t) and abs(t.imag) <= 1e-9 * max(1.0, abs(t)) and t.real >= -1e-12:
+    for al, be in zip(alpha, beta, strict=True):
+        if abs(be) <= 1e-12 * max(abs(al), abs(be)):
+            continue  # infinite eigenvalue: no finite delay
+        t = al / be
+        if abs(t.imag) <= 1e-9 * max(1.0, abs(t)) and t.real >= -1e-12:
             ev.append(max(0.0, float(t.real)))
     return sorted(ev), False
 
@@ -800,7 +925,7 @@ def _zero_event_direction(a: np.ndarray, b: np.ndarray, g: int, tstar: float) ->
             M[n:, :n] = V.T
             E = np.linalg.inv(M)[n:, n:]
             vals[i] = np.linalg.det(E)
-        c = np.fft.fft(vals) / K / rho ** np.arange(K)
+        c = np.fft.fft(vals)[: g + 2] / K / rho ** np.arange(g + 2)
         return float((-c[g] / c[g + 1]).real)
 
     h = 1e-4 * max(tstar, 1e-3)
@@ -963,7 +1088,7 @@ def delay_margin(A: Any, B: Any, *, tau_max: Any = None) -> DelayMargin:
         else:
             breaks.append(t)
             changes.append(change)
-    bounds = [0.0] + breaks
+    bounds = [0.0, *breaks]
     counts: list[tuple[float, float, int]] = []
     for i, lo in enumerate(bounds):
         hi = bounds[i + 1] if i + 1 < len(bounds) else tmax

@@ -1,0 +1,329 @@
+"""Tests of stability.spectral against closed forms (Lambert W, scalar margins, Laplacians, switches)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.special import lambertw
+
+import stability.spectral as sp
+from stability.exceptions import ComputationError, ConfigError, DimensionError
+from stability.spectral import (
+    characteristic_roots,
+    crossing_frequencies,
+    delay_margin,
+    is_stable,
+    rightmost_roots,
+    spectral_abscissa,
+)
+
+
+def _sigma_min(A, B, s, tau):
+    A = np.atleast_2d(np.asarray(A, dtype=float))
+    B = np.atleast_2d(np.asarray(B, dtype=float))
+    M = s * np.eye(A.shape[0]) - A - B * np.exp(-s * tau)
+    return np.linalg.svd(M, compute_uv=False)[-1]
+
+
+def _lambert_roots(b, tau, branches=range(-12, 13)):
+    return np.array([lambertw(b * tau, k) / tau for k in branches])
+
+
+def _match(found, exact):
+    """Distance from each found root to the nearest exact one."""
+    return np.min(np.abs(found[:, None] - exact[None, :]), axis=1)
+
+
+# ---------------------------------------------------------------- rightmost roots
+
+
+@pytest.mark.parametrize(("b", "tau"), [(-1.0, 1.0), (-2.0, 0.7), (0.5, 2.0), (-0.3, 5.0), (-1.0, 20.0)])
+def test_scalar_pure_delay_roots_match_lambert_w(b, tau):
+    # xdot = b x(t - tau): s = W_k(b tau)/tau for every branch k
+    roots = rightmost_roots([[0.0]], [[b]], tau, count=10)
+    exact = _lambert_roots(b, tau)
+    # Newton-polished roots are exact to rounding; 1e-10 relative leaves room for |s| up to ~50
+    np.testing.assert_allclose(_match(roots, exact), 0.0, atol=1e-10 * max(1.0, np.max(np.abs(roots))))
+    # and they are the RIGHTMOST ones: the 10 exact roots with largest real part are all found
+    best = exact[np.argsort(-exact.real)][:10]
+    np.testing.assert_allclose(_match(best, roots), 0.0, atol=1e-9)
+    assert np.all(np.diff(roots.real) <= 1e-12)
+
+
+def test_lambert_branches_individually():
+    # branches 0 and -1 give the rightmost pair of xdot = -x(t-1); branches k and -k-1 are conjugate
+    roots = rightmost_roots([[0.0]], [[-1.0]], 1.0, count=12)
+    for k in range(6):
+        w = lambertw(-1.0, k)
+        i = np.argmin(np.abs(roots - w))
+        # 1e-12 relative: polished roots are accurate to a few ulps of |s| <= 40
+        np.testing.assert_allclose(roots[i], w, rtol=1e-12, atol=1e-12)
+        assert np.min(np.abs(roots - np.conj(w))) <= 1e-12 * abs(w)
+
+
+def test_newton_residuals_random_systems():
+    rng = np.random.default_rng(11)
+    for n in (1, 2, 3, 5, 8):
+        A = rng.normal(size=(n, n))
+        B = rng.normal(size=(n, n))
+        for tau in (0.1, 1.0, 3.0):
+            rs = characteristic_roots(A, B, tau, count=10)
+            assert rs.roots.size >= 10
+            assert rs.dropped.size == 0
+            assert rs.degree_converged
+            # independent residual: the smallest singular value of Delta(s) at each root
+            res = np.array([_sigma_min(A, B, s, tau) for s in rs.roots])
+            assert np.all(res < 1e-10), (n, tau, res.max())
+            np.testing.assert_allclose(res, rs.residuals, rtol=1e-6, atol=1e-15)
+
+
+def test_adaptive_degree_agrees_with_high_fixed_degree():
+    rng = np.random.default_rng(5)
+    A, B = rng.normal(size=(3, 3)), rng.normal(size=(3, 3))
+    adaptive = rightmost_roots(A, B, 2.0, count=6)
+    fixed = rightmost_roots(A, B, 2.0, count=6, degree=120)
+    # both are Newton-polished exact roots: agreement to rounding
+    np.testing.assert_allclose(adaptive, fixed, atol=1e-11)
+
+
+def test_tau_zero_gives_eigenvalues_of_a_plus_b():
+    rng = np.random.default_rng(3)
+    A, B = rng.normal(size=(4, 4)), rng.normal(size=(4, 4))
+    roots = rightmost_roots(A, B, 0.0, count=4)
+    ev = np.linalg.eigvals(A + B)
+    np.testing.assert_allclose(np.sort_complex(roots), np.sort_complex(ev), atol=1e-12)
+
+
+def test_spectral_abscissa_and_is_stable_scalar():
+    # xdot = -x(t-1): rightmost pair W_0(-1), abscissa -0.318...
+    np.testing.assert_allclose(spectral_abscissa([[0.0]], [[-1.0]], 1.0), lambertw(-1.0, 0).real, rtol=1e-12)
+    assert is_stable([[0.0]], [[-1.0]], 1.0).verdict == "stable"
+    assert is_stable([[0.0]], [[-1.0]], 2.0).verdict == "unstable"
+    # exactly at the margin the rightmost pair sits on the axis
+    at = is_stable([[0.0]], [[-1.0]], math.pi / 2)
+    assert at.verdict == "marginal"
+    np.testing.assert_allclose(at.rightmost, 1j, atol=1e-12)
+
+
+# ---------------------------------------------------------------- delay margin: scalar
+
+
+def test_pure_delay_margin():
+    dm = delay_margin([[0.0]], [[-1.0]])
+    np.testing.assert_allclose(dm.margin, math.pi / 2, rtol=1e-12)
+    assert dm.stable_at_zero and not dm.marginal and dm.zero_root_multiplicity == 0
+    assert dm.intervals == ((0.0, dm.margin),)
+    assert dm.complete
+    assert [c.direction for c in dm.crossings] == [1] * len(dm.crossings)
+
+
+def test_scalar_margins_random():
+    rng = np.random.default_rng(2024)
+    n_pos_a = 0
+    for _ in range(36):
+        a = rng.uniform(-2.0, 2.0)
+        b = -abs(a) - rng.uniform(0.05, 3.0)
+        n_pos_a += a > 0
+        dm = delay_margin([[a]], [[b]])
+        exact = math.acos(-a / b) / math.sqrt(b * b - a * a)
+        # the crossing frequency and phase are eigenvalue-accurate (~1e-14); 1e-9 leaves headroom
+        np.testing.assert_allclose(dm.margin, exact, rtol=1e-9)
+        assert dm.stable_at_zero
+        assert dm.intervals[0][0] == 0.0
+        np.testing.assert_allclose(dm.intervals[0][1], exact, rtol=1e-9)
+        assert len(dm.intervals) == 1  # scalar: a single crossing frequency, always destabilising
+    assert n_pos_a >= 5
+
+
+def test_scalar_delay_independent_and_unstable_at_zero():
+    rng = np.random.default_rng(7)
+    for _ in range(10):
+        a = -rng.uniform(0.2, 3.0)
+        b = rng.uniform(-0.95, 0.95) * abs(a)
+        dm = delay_margin([[a]], [[b]])
+        assert dm.margin == math.inf
+        assert dm.intervals == ((0.0, math.inf),)
+        assert dm.crossings == ()
+        # consistent with the roots at a large delay
+        assert is_stable([[a]], [[b]], 50.0).verdict == "stable"
+    for _ in range(10):
+        a = rng.uniform(-2.0, 2.0)
+        b = -a + rng.uniform(0.1, 2.0)  # a + b > 0: real root s > 0 at tau = 0
+        dm = delay_margin([[a]], [[b]])
+        assert not dm.stable_at_zero
+        assert dm.margin == 0.0
+        assert dm.intervals == ()
+        assert is_stable([[a]], [[b]], 0.0).verdict == "unstable"
+
+
+def test_zero_root_event_scalar():
+    # xdot = a x - a x(t-tau), a > 0: s = 0 always; a second real root crosses 0 at tau = 1/a
+    a = 2.0
+    dm = delay_margin([[a]], [[-a]])
+    assert dm.zero_root_multiplicity == 1 and dm.marginal
+    np.testing.assert_allclose(dm.margin, 1.0 / a, rtol=1e-12)
+    assert [(c.omega, c.direction) for c in dm.crossings] == [(0.0, 1)]
+    assert is_stable([[a]], [[-a]], 0.4).verdict == "marginal"
+    assert is_stable([[a]], [[-a]], 0.6).verdict == "unstable"
+    # a < 0: no event, stable modulo the zero root for every delay
+    dm = delay_margin([[-a]], [[a]])
+    assert dm.margin == math.inf and dm.marginal
+
+
+# ---------------------------------------------------------------- delay margin: matrices
+
+
+def test_triangular_two_by_two_margin():
+    A = [[-2.0, 0.0], [0.0, -0.9]]
+    B = [[-1.0, 0.0], [-1.0, -1.0]]
+    dm = delay_margin(A, B)
+    np.testing.assert_allclose(dm.margin, 6.17258, atol=1e-5)
+    # closed form from the second diagonal factor s + 0.9 + e^{-s tau}
+    np.testing.assert_allclose(dm.margin, math.acos(-0.9) / math.sqrt(1 - 0.81), rtol=1e-10)
+    assert dm.stable_at_zero and dm.intervals[0] == (0.0, dm.margin)
+    assert is_stable(A, B, 6.17).verdict == "stable"
+    assert is_stable(A, B, 6.18).verdict == "unstable"
+
+
+def _laplacian(edges, p):
+    L = np.zeros((p, p))
+    for i, j in edges:
+        L[i, j] = L[j, i] = -1.0
+    L -= np.diag(L.sum(axis=1))
+    return L
+
+
+GRAPHS = {
+    "complete3": _laplacian([(i, j) for i in range(3) for j in range(i + 1, 3)], 3),
+    "complete4": _laplacian([(i, j) for i in range(4) for j in range(i + 1, 4)], 4),
+    "ring5": _laplacian([(i, (i + 1) % 5) for i in range(5)], 5),
+    "path4": _laplacian([(i, i + 1) for i in range(3)], 4),
+}
+
+
+@pytest.mark.parametrize("name", sorted(GRAPHS))
+def test_consensus_laplacian_margin(name):
+    L = GRAPHS[name]
+    p = L.shape[0]
+    lam_max = float(np.max(np.linalg.eigvalsh(L)))
+    dm = delay_margin(np.zeros((p, p)), -L)
+    # per mode s + lambda e^{-s tau} = 0: margin pi / (2 lambda_max)
+    np.testing.assert_allclose(dm.margin, math.pi / (2 * lam_max), rtol=1e-10)
+    assert dm.zero_root_multiplicity == 1
+    assert dm.marginal and dm.stable_at_zero
+    first = dm.crossings[0]
+    np.testing.assert_allclose(first.omega, lam_max, rtol=1e-10)
+    assert first.direction == 1
+    # repeated eigenvalue lambda = p of the complete graph: p - 1 coincident pairs
+    if name.startswith("complete"):
+        assert first.multiplicity == p - 1
+    below = is_stable(np.zeros((p, p)), -L, 0.9 * dm.margin)
+    above = is_stable(np.zeros((p, p)), -L, 1.1 * dm.margin)
+    assert below.verdict == "marginal" and below.zero_root_multiplicity == 1 and below.abscissa < 0
+    assert above.verdict == "unstable"
+
+
+def _switch_intervals(w0, zeta, c, kmax=60):
+    """Stability intervals of s^2 + 2 zeta w0 s + w0^2 - c e^{-s tau} in closed form.
+
+    At s = j w: |w0^2 - w^2 + 2j zeta w0 w| = |c| gives w^4 + (4 zeta^2 - 2) w0^2 w^2 + w0^4 - c^2 = 0;
+    F(w) = |P(jw)|^2 - c^2 is increasing at the larger root (crossings into the RHP) and decreasing
+    at the smaller one (back), and tau_k = ((-arg(P(jw)/c)) mod 2 pi + 2 pi k)/w.
+    """
+    bq = (4 * zeta**2 - 2) * w0**2
+    cq = w0**4 - c**2
+    disc = math.sqrt(bq * bq - 4 * cq)
+    w_up, w_down = math.sqrt((-bq + disc) / 2), math.sqrt((-bq - disc) / 2)
+
+    def taus(w):
+        P = w0**2 - w**2 + 2j * zeta * w0 * w
+        th = (-np.angle(P / c)) % (2 * np.pi)
+        return [(th + 2 * np.pi * k) / w for k in range(kmax)]
+
+    events = sorted([(t, 2) for t in taus(w_up)] + [(t, -2) for t in taus(w_down)])
+    count, lo, out = 0, 0.0, []
+    for t, d in events:
+        if count == 0:
+            out.append((lo, t))
+        count += d
+        lo = t
+    return out, (w_up, w_down)
+
+
+@pytest.mark.parametrize(("w0", "zeta", "c"), [(1.0, 0.05, 0.2), (2.0, 0.02, 0.5)])
+def test_stability_switches_second_order(w0, zeta, c):
+    A = np.array([[0.0, 1.0], [-(w0**2), -2 * zeta * w0]])
+    B = np.array([[0.0, 0.0], [c, 0.0]])
+    dm = delay_margin(A, B)
+    exact, (w_up, w_down) = _switch_intervals(w0, zeta, c)
+    assert len(exact) >= 4  # the example really has several switches
+    assert len(dm.intervals) == len(exact)
+    # crossing delays come from eigenvalue-accurate frequencies and phases
+    np.testing.assert_allclose(np.array(dm.intervals), np.array(exact), rtol=1e-9)
+    omegas = sorted({round(f.omega, 9) for f in crossing_frequencies(A, B)})
+    np.testing.assert_allclose(omegas, sorted([w_down, w_up]), rtol=1e-9)
+    # brute force: the verdict of the rightmost roots on a tau grid, away from the switches
+    grid = np.linspace(0.0, 1.1 * exact[-1][1], 45)
+    edges = np.array([e for iv in exact for e in iv])
+    for tau in grid:
+        if np.min(np.abs(edges - tau)) < 1e-3:
+            continue
+        inside = any(lo <= tau < hi for lo, hi in dm.intervals)
+        verdict = is_stable(A, B, tau).verdict
+        assert verdict == ("stable" if inside else "unstable"), tau
+
+
+def test_random_margins_bracket():
+    # the margin separates stable from unstable, checked by the rightmost roots on both sides
+    rng = np.random.default_rng(99)
+    checked = 0
+    for _ in range(12):
+        n = int(rng.integers(2, 5))
+        A = rng.normal(size=(n, n)) - 2.5 * np.eye(n)
+        B = rng.normal(size=(n, n))
+        dm = delay_margin(A, B)
+        if not dm.stable_at_zero:
+            assert is_stable(A, B, 0.0).verdict == "unstable"
+            continue
+        if math.isinf(dm.margin):
+            assert is_stable(A, B, 30.0).verdict == "stable"
+            continue
+        assert is_stable(A, B, 0.999 * dm.margin).verdict == "stable"
+        assert is_stable(A, B, 1.001 * dm.margin).verdict == "unstable"
+        checked += 1
+    assert checked >= 3
+
+
+def test_cross_check_detects_a_missed_crossing(monkeypatch):
+    # hide the crossing frequencies: the collocation check must refuse the resulting answer
+    monkeypatch.setattr(sp, "_crossing_families", lambda a, b: ())
+    with pytest.raises(ComputationError, match="disagree"):
+        delay_margin([[0.0]], [[-1.0]], tau_max=5.0)
+
+
+def test_user_tau_max_truncates():
+    dm = delay_margin([[0.0]], [[-1.0]], tau_max=1.0)
+    assert dm.tau_max == 1.0 and not dm.complete
+    assert dm.intervals == ((0.0, 1.0),)
+    # the margin does not depend on the window
+    np.testing.assert_allclose(dm.margin, math.pi / 2, rtol=1e-12)
+
+
+# ---------------------------------------------------------------- input validation
+
+
+def test_validation():
+    with pytest.raises(DimensionError, match="B"):
+        rightmost_roots(np.eye(2), np.eye(3), 1.0)
+    with pytest.raises(ConfigError, match="tau"):
+        is_stable(np.eye(2), np.eye(2), -1.0)
+    with pytest.raises(ConfigError, match="tau"):
+        is_stable(np.eye(2), np.eye(2), math.inf)
+    with pytest.raises(ConfigError, match="A"):
+        delay_margin([[1.0, 2.0]], [[1.0, 2.0]])
+    with pytest.raises(ConfigError, match="count"):
+        rightmost_roots(np.eye(2), np.eye(2), 1.0, count=0)
+    with pytest.raises(ConfigError, match="tau_max"):
+        delay_margin(np.eye(2), np.eye(2), tau_max=-1.0)
