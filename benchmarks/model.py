@@ -1,0 +1,146 @@
+"""Benchmark of the symbolic model (stability.model): derivation time and evaluation cost.
+
+Run from the repository root::
+
+    PYTHONPATH=. python benchmarks/model.py [--calls 10000] [--batch 1000]
+
+Prints
+
+* the cold derivation time of each geometry, each in a fresh interpreter (the parametric
+  derivation is cached per process, so a second call in the same process would measure the cache);
+  target < 5 s;
+* the per-call time of the CasADi functions M(q), C(q, dq), G(q) against the same sympy
+  expressions through ``sympy.lambdify(..., "numpy")`` (with and without common-subexpression
+  elimination), as a ratio in the same run; target: CasADi faster;
+* the per-state time of a batched call: CasADi ``Function.map(N)`` on a 3 x N block against N
+  lambdified NumPy calls, since a single CasADi call is dominated by its fixed call overhead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import timeit
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+GEOMETRIES = ("articulated", "planar")
+
+_COLD = """
+import time, dataclasses
+t0 = time.perf_counter()
+from stability.config import load_config
+from stability.model import derive_model
+t1 = time.perf_counter()
+spec = dataclasses.replace(load_config().robot, geometry={geometry!r})
+model = derive_model(spec)
+t2 = time.perf_counter()
+model.casadi
+t3 = time.perf_counter()
+print(model.derivation_seconds, t2 - t1, t3 - t2, t1 - t0)
+"""
+
+
+def cold_derivation(geometry: str) -> tuple[float, float, float, float]:
+    """(parametric derivation, derive_model total, CasADi generation, imports) in seconds, fresh process."""
+    proc = subprocess.run(
+        [sys.executable, "-c", _COLD.format(geometry=geometry)],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        check=True,
+    )
+    values = [float(v) for v in proc.stdout.split()]
+    return values[0], values[1], values[2], values[3]
+
+
+def _per_call(fn, calls: int) -> float:
+    """Best of 5 repeats, seconds per call."""
+    return min(timeit.repeat(fn, number=calls, repeat=5)) / calls
+
+
+def evaluation(geometry: str, calls: int, batch: int) -> list[tuple[str, float, float, float]]:
+    """Rows (name, casadi s/call, numpy s/call, numpy-with-cse s/call) and batched rows."""
+    import dataclasses
+
+    import sympy as sp
+
+    from stability.config import load_config
+    from stability.model import derive_model
+
+    model = derive_model(dataclasses.replace(load_config().robot, geometry=geometry))
+    f = model.casadi
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-np.pi, np.pi, 3)
+    dq = rng.uniform(-2.0, 2.0, 3)
+    args = [*model.q, *model.dq]
+    plain = {n: sp.lambdify(args, getattr(model, n), "numpy") for n in ("M", "C", "G")}
+    cse = {n: sp.lambdify(args, getattr(model, n), "numpy", cse=True) for n in ("M", "C", "G")}
+    x = (*q, *dq)
+
+    # Same numbers from both sides before timing anything (the benchmark compares like with like).
+    for name, cas in (("M", f.M(q)), ("C", f.C(q, dq)), ("G", f.G(q))):
+        np.testing.assert_allclose(np.array(cas).reshape(-1), np.asarray(plain[name](*x), float).reshape(-1),
+                                   rtol=1e-12, atol=1e-14)
+
+    rows = []
+    cas_calls = {"M": lambda: f.M(q), "C": lambda: f.C(q, dq), "G": lambda: f.G(q)}
+    for name in ("M", "C", "G"):
+        t_cas = _per_call(cas_calls[name], calls)
+        t_np = _per_call(lambda name=name: plain[name](*x), calls)
+        t_cse = _per_call(lambda name=name: cse[name](*x), calls)
+        rows.append((name, t_cas, t_np, t_cse))
+
+    Q = rng.uniform(-np.pi, np.pi, (3, batch))
+    DQ = rng.uniform(-2.0, 2.0, (3, batch))
+    mapped = {"M": f.M.map(batch), "C": f.C.map(batch), "G": f.G.map(batch)}
+    cas_batch = {"M": lambda: mapped["M"](Q), "C": lambda: mapped["C"](Q, DQ), "G": lambda: mapped["G"](Q)}
+    cols = [(*Q[:, k], *DQ[:, k]) for k in range(batch)]
+    reps = max(1, calls // (10 * batch))
+    for name in ("M", "C", "G"):
+        t_cas = _per_call(cas_batch[name], reps) / batch
+        t_np = _per_call(lambda name=name: [plain[name](*c) for c in cols], reps) / batch
+        t_cse = _per_call(lambda name=name: [cse[name](*c) for c in cols], reps) / batch
+        rows.append((f"{name} map({batch})", t_cas, t_np, t_cse))
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--calls", type=int, default=10_000, help="calls per timing repeat (default 10000)")
+    parser.add_argument("--batch", type=int, default=1000, help="states per batched call (default 1000)")
+    args = parser.parse_args(argv)
+
+    print("cold derivation (fresh interpreter per geometry; target < 5 s)")
+    print(f"  {'geometry':12s} {'derivation':>11s} {'derive_model':>13s} {'casadi gen':>11s} {'imports':>9s}")
+    for geometry in GEOMETRIES:
+        sym, total, gen, imports = cold_derivation(geometry)
+        flag = "ok" if total < 5.0 else "SLOWER THAN TARGET"
+        print(f"  {geometry:12s} {sym:10.2f}s {total:12.2f}s {gen:10.2f}s {imports:8.2f}s  {flag}")
+
+    for geometry in GEOMETRIES:
+        print(f"\nper-call evaluation, {geometry} (best of 5; ratio = numpy / casadi, > 1 means CasADi faster)")
+        print(f"  {'function':14s} {'casadi':>10s} {'numpy':>10s} {'numpy+cse':>10s} {'ratio':>7s} {'ratio cse':>9s}")
+        slower = []
+        for name, t_cas, t_np, t_cse in evaluation(geometry, args.calls, args.batch):
+            print(
+                f"  {name:14s} {t_cas * 1e6:8.2f}us {t_np * 1e6:8.2f}us {t_cse * 1e6:8.2f}us"
+                f" {t_np / t_cas:7.2f} {t_cse / t_cas:9.2f}"
+            )
+            if t_cas > min(t_np, t_cse):
+                slower.append(name)
+        if slower:
+            print(
+                f"  CasADi is SLOWER for {', '.join(slower)}: a single call pays CasADi's fixed Python->C++"
+                " overhead (argument conversion to DM, output wrapping) which dwarfs the few hundred flops"
+                " of a 3x3 matrix; batch states with .map(N) or evaluate inside a larger CasADi graph."
+            )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
