@@ -35,7 +35,8 @@ from __future__ import annotations
 import json
 import re
 import time
-from collections.abc import Callable, Iterable, Sequence
+import warnings
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -1427,3 +1428,481 @@ def check_claim(claim: Claim, seed: int = 0) -> ClaimResult:
         correction_residual=corr_r,
         seconds=time.perf_counter() - t0,
     )
+
+
+# --------------------------------------------------------------------------- LMI conditions
+
+
+@dataclass(frozen=True)
+class NecessaryCondition:
+    r"""A computed obstruction: :math:`u^\top X u + v^\top Y v` for the common-mode vector.
+
+    ``expression`` is the sum of the two quadratic forms, computed symbolically with generic
+    symmetric decision matrices (``P, H, D`` of size ``pn``) and symbolic :math:`\rho`;
+    ``decision_free`` says it contains no entry of ``P, H, D``; ``nonnegative`` that it equals
+    :math:`(\rho_2^2+\rho_3^2+\rho_4^2)\,p\,e^\top e \ge 0`. Both conditions strict
+    (:math:`X \prec 0`, :math:`Y \prec 0`) would make it negative: they cannot hold together.
+    """
+
+    v: str
+    u: str
+    kernel_residual: float
+    expression: str
+    decision_free: bool
+    nonnegative: bool
+
+    @property
+    def fails(self) -> bool:
+        """True when the computation shows the conditions cannot hold."""
+        return self.decision_free and self.nonnegative and self.kernel_residual == 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "v": self.v,
+            "u": self.u,
+            "(A+B)v": self.kernel_residual,
+            "uT X u + vT Y v": self.expression,
+            "independent of P, H, D": self.decision_free,
+            "nonnegative for every rho": self.nonnegative,
+            "conditions cannot hold": self.fails,
+        }
+
+
+@dataclass(frozen=True)
+class GridPoint:
+    """One solve: the scalars ρ1..ρ5, the solver status and the NumPy re-check."""
+
+    rho: tuple[float, ...]
+    status: str
+    recheck: bool
+    worst_margin: float | None
+
+
+@dataclass(frozen=True)
+class LMIResult:
+    """Feasibility of one set of conditions (printed or corrected) for one protocol."""
+
+    protocol: str
+    variant: str
+    conditions: tuple[str, ...]
+    feasible: bool
+    grid: tuple[GridPoint, ...]
+    necessary: NecessaryCondition
+    seconds: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "protocol": self.protocol,
+            "variant": self.variant,
+            "conditions": list(self.conditions),
+            "feasible": self.feasible,
+            "grid": [
+                {"rho": list(g.rho), "status": g.status, "numpy_recheck": g.recheck, "worst_margin": g.worst_margin}
+                for g in self.grid
+            ],
+            "necessary_condition": self.necessary.to_dict(),
+        }
+
+
+_CONDITIONS = {
+    "printed": (
+        "H - D/rho1^2 > 0, D >= I ('D >> I')",
+        "[[PA + A'P + H + (rho2^2+rho3^2+rho4^2) I, rho1 PB], [rho1 B'P, -D]] < 0  (Schur of line 2, read '< 0')",
+        "N Lam + Lam'N - Lam'Lam/rho3 > 0",
+        "P, H, N > 0",
+    ),
+    "corrected": (
+        "H - rho1^2 D > 0, D > 0",
+        "[[PA + A'P + H + (rho2^2+rho3^2+rho4^2) I, PB/rho1], [B'P/rho1, -D]] < 0  (Schur of cond2*)",
+        "[[N Lam + Lam'N - rho5^2 I, Lam'P/rho3], [P Lam/rho3, I]] > 0  (Schur of cond3*)",
+        "P, H, N > 0",
+    ),
+}
+
+
+def network_matrices(cfg: Any, protocol: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    r"""A, B of (20) and :math:`\Lambda = I_p\otimes\lambda` for a protocol, from the configuration.
+
+    ``paper`` and ``compensated``: :math:`A = -\mathcal D\otimes\Lambda_0`, :math:`B = \mathcal A\otimes
+    \Lambda_0` (claims eq20_kron, eq20[...]*); ``symmetric``: :math:`A = 0`,
+    :math:`B = -\mathcal L\otimes\Lambda_0` (claim eq20[symmetric]*).
+    """
+    adj = cfg.network.adjacency_matrix
+    lam0 = np.diag(cfg.coupling.lambda0)
+    deg = np.diag(adj.sum(axis=1))
+    p = adj.shape[0]
+    if protocol == "symmetric":
+        A = np.zeros((p * lam0.shape[0],) * 2)
+        B = -np.kron(deg - adj, lam0)
+    elif protocol in ("paper", "compensated"):
+        A, B = -np.kron(deg, lam0), np.kron(adj, lam0)
+    else:
+        raise ComputationError(f"protocol: expected one of {PROTOCOL_NAMES}, found {protocol!r}")
+    return A, B, np.kron(np.eye(p), np.diag(cfg.controller.lam))
+
+
+def _necessary_condition(A: np.ndarray, B: np.ndarray, p: int, variant: str) -> NecessaryCondition:
+    """Symbolic u'Xu + v'Yv with generic P, H, D for the common-mode v = 1 ⊗ e."""
+    m = A.shape[0]
+    n = m // p
+    As = sp.Matrix(m, m, lambda i, j: sp.nsimplify(A[i, j], rational=True))
+    Bs = sp.Matrix(m, m, lambda i, j: sp.nsimplify(B[i, j], rational=True))
+    P, H, D = (_mat(name, m, m, symmetric=True) for name in ("P", "H", "D"))
+    r1, r2, r3, r4, _ = rho
+    c = r2**2 + r3**2 + r4**2
+    e = _vec("e", n)
+    v = sp.Matrix.vstack(*[e] * p)
+    kernel = (As + Bs) * v
+    kappa = 1 / r1 if variant == "corrected" else r1  # weight of PB in the Schur block
+    y_w = r1**2 if variant == "corrected" else 1 / r1**2  # H - y_w D > 0
+    scale = r1 if variant == "corrected" else 1 / r1  # u = (v, scale v) makes the PB terms (A+B)
+    w = scale * v
+    # X = [[PA + A'P + H + cI, kappa PB], [kappa B'P, -D]];  Y = -(H - y_w D)
+    Av, Bw = As * v, Bs * w
+    uXu = 2 * _q(v.T * P * Av) + _q(v.T * H * v) + c * _q(v.T * v) + 2 * kappa * _q(v.T * P * Bw) - _q(w.T * D * w)
+    vYv = -_q(v.T * H * v) + y_w * _q(v.T * D * v)
+    total = sp.expand(uXu + vYv)
+    decision = set(P) | set(H) | set(D)
+    target = sp.expand(c * p * _q(e.T * e))
+    kres = max((abs(float(x)) for x in sp.expand(kernel)), default=0.0)
+    return NecessaryCondition(
+        v=f"1_{p} ⊗ e, e = ({', '.join(sp.sstr(x) for x in e)})",
+        u=f"(v, {sp.sstr(scale)}·v)",
+        kernel_residual=kres,
+        expression=sp.sstr(sp.factor(total)) if not (total.free_symbols & decision) else sp.sstr(total),
+        decision_free=not (total.free_symbols & decision),
+        nonnegative=sp.expand(total - target) == 0,
+    )
+
+
+def _solve_point(
+    A: np.ndarray, B: np.ndarray, Lam: np.ndarray, rhos: Sequence[float], variant: str, eps: float
+) -> GridPoint:
+    import cvxpy as cp
+
+    m = A.shape[0]
+    r1, r2, r3, r4, r5 = rhos
+    c = r2**2 + r3**2 + r4**2
+    eye = np.eye(m)
+    P, H, D, N = (cp.Variable((m, m), symmetric=True) for _ in range(4))
+
+    def blocks(Pv: Any, Hv: Any, Dv: Any, Nv: Any, lib: Any) -> list[tuple[Any, int]]:
+        """Conditions as (matrix, sign): sign −1 means matrix ≺ 0, +1 means ≻ 0."""
+        bmat = lib.bmat if lib is cp else np.block
+        kappa, y_w = (1 / r1, r1**2) if variant == "corrected" else (r1, 1 / r1**2)
+        X = bmat([[Pv @ A + A.T @ Pv + Hv + c * eye, kappa * (Pv @ B)], [kappa * (B.T @ Pv), -Dv]])
+        out = [(X, -1), (Hv - y_w * Dv, +1), (Pv, +1), (Hv, +1), (Nv, +1)]
+        if variant == "corrected":
+            out.append((Dv, +1))
+            out.append((bmat([[Nv @ Lam + Lam.T @ Nv - r5**2 * eye, (Lam.T @ Pv) / r3], [(Pv @ Lam) / r3, eye]]), +1))
+        else:
+            out.append((Dv - eye, 0))  # D ⪰ I: non-strict ('D ≫ I')
+            out.append((Nv @ Lam + Lam.T @ Nv - (Lam.T @ Lam) / r3, +1))
+        return out
+
+    cons = []
+    for Xm, sign in blocks(P, H, D, N, cp):
+        sym = 0.5 * (Xm + Xm.T)
+        k = Xm.shape[0]
+        if sign < 0:
+            cons.append(sym << -eps * np.eye(k))
+        elif sign > 0:
+            cons.append(sym >> eps * np.eye(k))
+        else:
+            cons.append(sym >> 0)
+    prob = cp.Problem(cp.Minimize(0), cons)
+    try:
+        with warnings.catch_warnings():  # "inaccurate" is reported in the status instead
+            warnings.simplefilter("ignore", UserWarning)
+            prob.solve(solver=cp.CLARABEL)
+        status = str(prob.status)
+    except cp.error.SolverError as exc:  # a failed solve is reported, not a verdict
+        status = f"solver error: {exc}"
+    recheck, worst = False, None
+    if P.value is not None:
+        vals = [0.5 * (M + M.T) for M in (P.value, H.value, D.value, N.value)]
+        margins = []
+        for Xm, sign in blocks(*vals, np):
+            ev = np.linalg.eigvalsh(0.5 * (Xm + Xm.T))
+            margins.append(-ev.max() if sign < 0 else ev.min() + (eps if sign == 0 else 0.0))
+        worst = float(min(margins))
+        # ε/2: the solver meets X ⪯ −εI only to its own tolerance (1e-8), far below ε/2
+        recheck = worst >= 0.5 * eps
+    return GridPoint(tuple(float(r) for r in rhos), status, recheck, worst)
+
+
+def lmi_audit(
+    cfg: Any = None,
+    *,
+    protocols: Sequence[str] = PROTOCOL_NAMES,
+    rho1_grid: Sequence[float] = (0.1, 1.0, 10.0),
+    rho_rest_grid: Sequence[float] = (0.1, 1.0),
+) -> list[LMIResult]:
+    r"""The paper's LMI conditions, printed and corrected, for each protocol.
+
+    Each is solved (cvxpy + Clarabel) on the grid ρ1 ∈ ``rho1_grid``, ρ2 = ρ3 = ρ4 = ρ5 ∈
+    ``rho_rest_grid``; strict inequalities as :math:`X \preceq -\epsilon I`
+    (``cfg.certify.epsilon``). A point counts as feasible only after a NumPy eigenvalue
+    re-check of every condition. Whatever the solver says, the common-mode necessary condition
+    (:class:`NecessaryCondition`) is computed too.
+    """
+    from stability.config import load_config
+
+    cfg = load_config() if cfg is None else cfg
+    eps = cfg.certify.epsilon
+    p = cfg.network.adjacency_matrix.shape[0]
+    out = []
+    for proto in protocols:
+        A, B, Lam = network_matrices(cfg, proto)
+        for variant in ("printed", "corrected"):
+            t0 = time.perf_counter()
+            grid = tuple(
+                _solve_point(A, B, Lam, (r1, r, r, r, r), variant, eps) for r1 in rho1_grid for r in rho_rest_grid
+            )
+            nec = _necessary_condition(A, B, p, variant)
+            out.append(
+                LMIResult(
+                    protocol=proto,
+                    variant=variant,
+                    conditions=_CONDITIONS[variant],
+                    feasible=any(g.recheck for g in grid),
+                    grid=grid,
+                    necessary=nec,
+                    seconds=time.perf_counter() - t0,
+                )
+            )
+    return out
+
+
+# --------------------------------------------------------------------------- through the LK engine
+
+ENGINE_BLOCKS_FULL = ("η", "η(t-τ)", "ε", "S", "Ṡ", "d")
+
+
+def paper_functional(*, with_v3_v4: bool = True) -> Any:
+    r"""The paper's functional (26), (28), (31) for :mod:`stability.lkf` (corrected dynamics).
+
+    ``V = ηᵀPη + ∫ηᵀHη + εᵀNε + SᵀRS`` along :math:`\dot\eta = A\eta + B\eta(t-\tau) - d
+    - \Lambda\varepsilon + S` (claim eq20[paper]*), :math:`\dot\varepsilon = S - \Lambda\varepsilon`,
+    with ``ε, S, Ṡ, d`` as blocks of ζ. With ``with_v3_v4=False``: ``V1 + V2`` with ε, S, d
+    absent (the engine's delay-independent functional with ``Q = H``).
+    """
+    from stability import lkf
+
+    blk = lkf.LinearForm.block
+    eye = sp.Identity(lkf.n)
+    if not with_v3_v4:
+        eta = lkf.Signal(
+            "η", value=blk("η"), derivative=lkf.LinearForm({"η": lkf.A, "η(t-τ)": lkf.B}), delayed=blk("η(t-τ)")
+        )
+        return lkf.Functional(
+            name="paper V1 + V2",
+            zeta=("η", "η(t-τ)"),
+            signals=(eta,),
+            terms=(lkf.QuadraticTerm(lkf.DecisionSpec("P"), ("η",)), lkf.IntegralTerm(lkf.DecisionSpec("H"), "η")),
+            method="paper",
+        )
+    lam = sp.MatrixSymbol("Lam", lkf.n, lkf.n)
+    eta = lkf.Signal(
+        "η",
+        value=blk("η"),
+        derivative=lkf.LinearForm({"η": lkf.A, "η(t-τ)": lkf.B, "d": -eye, "ε": -lam, "S": eye}),
+        delayed=blk("η(t-τ)"),
+    )
+    eps = lkf.Signal("ε", value=blk("ε"), derivative=lkf.LinearForm({"S": eye, "ε": -lam}))
+    s = lkf.Signal("S", value=blk("S"), derivative=blk("Ṡ"))
+    return lkf.Functional(
+        name="paper V1 + V2 + V3 + V4",
+        zeta=ENGINE_BLOCKS_FULL,
+        signals=(eta, eps, s),
+        terms=(
+            lkf.QuadraticTerm(lkf.DecisionSpec("P"), ("η",)),
+            lkf.IntegralTerm(lkf.DecisionSpec("H"), "η"),
+            lkf.QuadraticTerm(lkf.DecisionSpec("N"), ("ε",)),
+            lkf.QuadraticTerm(lkf.DecisionSpec("R"), ("S",)),
+        ),
+        method="paper",
+    )
+
+
+def explicit_condition(cond: Any, matrices: dict[str, sp.Matrix]) -> sp.Matrix:
+    """An engine condition (blocks of ``n × n`` MatrixSymbols) with explicit matrices substituted."""
+    from stability import lkf
+
+    size = next(iter(matrices.values())).shape[0]
+    rows = []
+    for row in cond.blocks:
+        out_row = []
+        for blk in row:
+            e = blk.subs(lkf.n, size)
+            e = e.subs({sp.MatrixSymbol(k, size, size): v for k, v in matrices.items()})
+            out_row.append(sp.Matrix(e.as_explicit()) if not isinstance(e, sp.MatrixBase) else e)
+        rows.append(out_row)
+    return sp.Matrix(sp.BlockMatrix(rows).as_explicit()).applyfunc(sp.expand)
+
+
+def engine_vdot_claim() -> Claim:
+    """Claim: the engine's exact V̇ of :func:`paper_functional` equals the audit's computed V̇ (corrected chain)."""
+    from stability import lkf
+
+    sy = _lk_symbols()
+    tmpl = lkf.derive(paper_functional())
+    mats = {k: sy[k] for k in ("P", "H", "N", "R", "A", "B", "Lam")}
+    phi0 = explicit_condition(tmpl.derivative, mats)
+    zeta = sp.Matrix.vstack(*(sy[k] for k in ("eta", "etat", "eps", "S", "Sdot", "d")))
+    corrected = _vdot_terms(sy, d_sign=-1)
+    return _c(
+        "engine_vdot",
+        "(27)-(32) through stability.lkf",
+        r"\dot V = \zeta^T\Phi_0\zeta,\ \zeta = (\eta, \eta(t-\tau), \varepsilon, S, \dot S, d)",
+        sum(corrected.values()),
+        sp.expand(_q(zeta.T * phi0 * zeta)),
+        "the engine's exact derivative (before inequalities) of the paper's functional, explicit 2×2 "
+        "matrices substituted, against the audit's own differentiation",
+    )
+
+
+# --------------------------------------------------------------------------- the report
+
+
+@dataclass(frozen=True)
+class AuditReport:
+    """Verdicts of every claim, the LMI feasibility results and the time per claim."""
+
+    claims: tuple[ClaimResult, ...]
+    lmi: tuple[LMIResult, ...]
+    timings: dict[str, float] = field(default_factory=dict)
+    notes: tuple[str, ...] = ()
+
+    @property
+    def all_hold(self) -> bool:
+        """True when no claim was found failing."""
+        return not any(r.verdict == "fails" for r in self.claims)
+
+    def result(self, claim_id: str) -> ClaimResult:
+        """The result of claim ``claim_id``."""
+        for r in self.claims:
+            if r.claim.id == claim_id:
+                return r
+        raise KeyError(claim_id)
+
+    def to_dict(self) -> dict[str, Any]:
+        counts: dict[str, int] = {}
+        for r in self.claims:
+            counts[r.verdict] = counts.get(r.verdict, 0) + 1
+        return {
+            "all_hold": self.all_hold,
+            "counts": counts,
+            "claims": [r.to_dict() for r in self.claims],
+            "lmi": [r.to_dict() for r in self.lmi],
+            "timings": {k: round(v, 4) for k, v in self.timings.items()},
+            "notes": list(self.notes),
+        }
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2, ensure_ascii=False, default=str)
+
+    def to_text(self) -> str:
+        """A readable table: equation, claim, verdict, correction."""
+
+        def cut(s: str, k: int) -> str:
+            s = " ".join(s.split())
+            return s if len(s) <= k else s[: k - 1] + "…"
+
+        lines = [f"{'id':<18} {'equation':<24} {'verdict':<14} {'correction':<11} claim", "-" * 120]
+        for r in self.claims:
+            corr = r.correction_verdict or ""
+            lines.append(f"{r.claim.id:<18} {cut(r.claim.equation, 24):<24} {r.verdict:<14} {corr:<11} {cut(r.claim.claim, 60)}")
+            if r.verdict == "fails" and r.claim.correction is not None:
+                lines.append(f"{'':<18} corrected: {cut(r.claim.correction.claim, 100)}")
+        lines.append("")
+        lines.append("LMI conditions (paper gains; grid over rho; NumPy re-check):")
+        for m in self.lmi:
+            nec = m.necessary
+            lines.append(
+                f"  {m.protocol:<12} {m.variant:<10} {'feasible' if m.feasible else 'infeasible':<11}"
+                f" necessary condition: u'Xu + v'Yv = {nec.expression} (v = {nec.v})"
+                + ("  -> cannot hold" if nec.fails else "")
+            )
+        counts = self.to_dict()["counts"]
+        lines.append("")
+        lines.append("summary: " + ", ".join(f"{k}: {v}" for k, v in sorted(counts.items())))
+        lines.extend(self.notes)
+        return "\n".join(lines)
+
+
+def _conclusion(lmi: Sequence[LMIResult], protocol: str) -> ClaimResult:
+    mine = [m for m in lmi if m.protocol == protocol]
+    claim = Claim(
+        id="conclusion",
+        equation="end of §4",
+        claim=r"\dot V_i \le 0\ \text{(the conditions hold, so the overall system is stable)}",
+        reading=f"decided by the LMI audit for the configured protocol '{protocol}': the conditions "
+        "(printed and corrected) must admit P, H, D, N",
+        kind="lmi",
+        representation="cvxpy + Clarabel on a ρ grid with NumPy re-check; symbolic necessary condition",
+        correction=Claim(
+            id="conclusion*",
+            equation="end of §4 corrected",
+            claim=r"u^TXu + v^TYv = (\rho_2^2+\rho_3^2+\rho_4^2)\,p\,e^Te \ge 0\ \forall P,H,D:"
+            r"\ \text{the conditions admit no solution (A + B = -L\otimes\Lambda_0 is singular)}",
+            kind="lmi",
+        ),
+    )
+    t0 = time.perf_counter()
+    feasible = any(m.feasible for m in mine if m.variant == "corrected")
+    cex = None
+    residual = None
+    if not feasible and mine:
+        nec = next(m.necessary for m in mine if m.variant == "corrected")
+        residual = f"u'Xu + v'Yv = {nec.expression} >= 0 (v = {nec.v}, u = {nec.u})"
+        cex = {"v": nec.v, "u": nec.u, "uT X u + vT Y v": nec.expression}
+    obstruction = bool(mine) and all(m.necessary.fails for m in mine)
+    return ClaimResult(
+        claim,
+        "holds" if feasible else "fails",
+        "exact",
+        residual=residual,
+        counterexample=cex,
+        correction_verdict="holds" if obstruction else "fails",
+        seconds=time.perf_counter() - t0,
+    )
+
+
+def run_audit(cfg: Any = None, *, seed: int = 0, lmi: bool = True) -> AuditReport:
+    """Build and check every claim, run the LMI audit and collect the report.
+
+    Parameters
+    ----------
+    cfg
+        A :class:`stability.config.Config`; ``None`` means the paper's configuration.
+    seed
+        Seed of the numeric checks and counterexamples.
+    lmi
+        Also solve the LMI conditions (the ``conclusion`` claim depends on them).
+    """
+    from stability.config import load_config
+
+    cfg = load_config() if cfg is None else cfg
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    claims = build_claims()
+    notes: list[str] = []
+    try:
+        claims.append(engine_vdot_claim())
+    except ImportError as exc:  # the engine is optional for the claims
+        notes.append(f"stability.lkf not importable ({exc}); engine cross-check skipped")
+    timings["build"] = time.perf_counter() - t0
+    results = []
+    for c in claims:
+        r = check_claim(c, seed=seed)
+        timings[c.id] = r.seconds
+        results.append(r)
+    lmi_results: list[LMIResult] = []
+    if lmi:
+        t1 = time.perf_counter()
+        lmi_results = lmi_audit(cfg)
+        timings["lmi"] = time.perf_counter() - t1
+        results.append(_conclusion(lmi_results, cfg.coupling.protocol))
+        timings["conclusion"] = results[-1].seconds
+    return AuditReport(tuple(results), tuple(lmi_results), timings, tuple(notes))
