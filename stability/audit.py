@@ -1564,7 +1564,8 @@ def _necessary_condition(A: np.ndarray, B: np.ndarray, p: int, variant: str) -> 
     total = sp.expand(uXu + vYv)
     decision = set(P) | set(H) | set(D)
     target = sp.expand(c * p * _q(e.T * e))
-    kres = max((abs(float(x)) for x in sp.expand(kernel)), default=0.0)
+    coeffs = [c for x in kernel if sp.expand(x) != 0 for c in sp.Poly(sp.expand(x), *e).coeffs()]
+    kres = max((abs(float(c)) for c in coeffs), default=0.0)  # largest coefficient of (A+B)v in e
     return NecessaryCondition(
         v=f"1_{p} ⊗ e, e = ({', '.join(sp.sstr(x) for x in e)})",
         u=f"(v, {sp.sstr(scale)}·v)",
