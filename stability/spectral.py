@@ -57,7 +57,7 @@ __all__ = [
 # differ enough for a stagnation test to mean convergence.
 _DEGREES = (12, 18, 27, 40, 60, 90, 135, 200, 300, 450, 675, 1000)
 _DEGREE_TOL = 1e-10  # relative movement of the rightmost eigenvalues between two degrees
-_MAX_COLLOCATION_SIZE = 3000  # (N + 1) n cap; above it the degree stops growing
+_MAX_COLLOCATION_SIZE = 6000  # (N + 1) n cap; above it the degree stops growing
 # Only collocation eigenvalues with |mu| <= _RESOLVED * N are used: Chebyshev collocation resolves
 # e^{mu theta} on [-1, 0] for |mu| well below N, and its spurious eigenvalues sit near |mu| ~ 2N.
 _RESOLVED = 0.4
@@ -448,7 +448,7 @@ def characteristic_roots(
     ``complete_to * tau`` or -1 by default.  (The polished roots rather than the raw eigenvalues are
     compared: eigenvalues deep in the left half-plane are ill-conditioned, amplified by
     :math:`e^{|\operatorname{Re}\mu|}`, and never settle to 1e-10, while their polished values do.)
-    The growth stops when :math:`(N+1)n` would exceed 3000; ``degree_converged`` then says False.
+    The growth stops when :math:`(N+1)n` would exceed 6000; ``degree_converged`` then says False.
 
     Parameters
     ----------
@@ -759,16 +759,35 @@ def _refine_crossing(A: np.ndarray, B: np.ndarray, omega: float, theta: float) -
     return best
 
 
-def crossing_frequencies(A: Any, B: Any) -> tuple[CrossingFamily, ...]:
+# Crossing frequencies below this (times max(1, |A| + |B|)) are not reported: a root near s = 0 is
+# the business of the structural-zero analysis, and a sweep cannot tell such a root from a touch.
+_OMEGA_MIN = 1e-6
+_KRONECKER_MAX_N = 16  # 2 n^2 = 512: above it the n^2 eigenproblem costs more than the sweep
+
+
+def crossing_frequencies(A: Any, B: Any, *, method: str = "auto") -> tuple[CrossingFamily, ...]:
     r"""All :math:`(\omega > 0, z = e^{-j\theta_0})` with :math:`\det(j\omega I - A - zB) = 0`.
 
-    Candidates :math:`\omega` come from the :math:`n^2` quadratic eigenproblem of
-    :func:`_omega_candidates`; at each, the generalized eigenvalues :math:`z` of
-    :math:`(j\omega I - A, B)` with :math:`||z| - 1| \le 10^{-6}` are kept, refined by Newton in
-    :math:`(\omega, \theta)` and accepted when
-    :math:`\sigma_{\min}(j\omega I - A - zB) \le 10^{-9}\max(1, \|A\| + \|B\|)`.  Coincident roots
-    (same :math:`\omega, z`) are merged and their number is the multiplicity (dimension of the
-    null space).  ``theta0`` is in :math:`[0, 2\pi)`, snapped to 0 when within ``1e-12``.
+    ``method="kronecker"``: candidates :math:`\omega` are the real eigenvalues of the :math:`n^2`
+    quadratic eigenproblem of :func:`_omega_candidates`; at each, the generalized eigenvalues
+    :math:`z` of :math:`(j\omega I - A, B)` with :math:`||z| - 1| \le 10^{-6}` are refined by
+    Newton in :math:`(\omega, \theta)`.  Exact up to rounding; cost :math:`O(n^6)`.
+
+    ``method="sweep"``: :math:`\theta` runs over :math:`[0, 2\pi)` and the eigenvalues
+    :math:`\lambda_i(\theta)` of :math:`A + e^{-j\theta}B` (common null vectors of :math:`A, B`
+    deflated first) are watched for :math:`\lambda_i = j\omega`, :math:`\omega > 0` on 512 cells.
+    A cell is suspect when an eigenvalue's real part changes sign across it, or is within twice
+    the eigenvalue's movement across the cell from 0; suspect cells are bisected down to width
+    :math:`2\pi/2^{16}` and the crossing refined by a secant on the real part of the eigenvalue
+    cluster mean (smooth also for repeated eigenvalues).  This is a heuristic (a crossing-and-return
+    faster than the grid resolves could be missed); :func:`delay_margin` cross-checks its result.
+
+    ``method="auto"``: Kronecker for :math:`n \le 16`, sweep above.
+
+    Either way a root is accepted when
+    :math:`\sigma_{\min}(j\omega I - A - zB) \le 10^{-9}\max(1, \|A\| + \|B\|)`; coincident roots are
+    merged, the multiplicity being the null-space dimension.  ``theta0`` is in :math:`[0, 2\pi)`.
+    Frequencies :math:`\omega \le 10^{-6}\max(1, \|A\|_2 + \|B\|_2)` are not reported.
 
     Raises
     ------
@@ -776,15 +795,25 @@ def crossing_frequencies(A: Any, B: Any) -> tuple[CrossingFamily, ...]:
         If :math:`j\omega` is a root for every :math:`z` (a structural imaginary root).
     """
     a, b = _system(A, B)
-    return _crossing_families(a, b)
+    if method not in ("auto", "kronecker", "sweep"):
+        raise ConfigError(f"method: expected 'auto', 'kronecker' or 'sweep', found {method!r}")
+    return _crossing_families(a, b, method)
 
 
-def _crossing_families(a: np.ndarray, b: np.ndarray) -> tuple[CrossingFamily, ...]:
+def _crossing_families(a: np.ndarray, b: np.ndarray, method: str = "auto") -> tuple[CrossingFamily, ...]:
+    if method == "sweep" or (method == "auto" and a.shape[0] > _KRONECKER_MAX_N):
+        found = _sweep_roots(a, b)
+    else:
+        found = _kronecker_roots(a, b)
+    return _group_roots(a, b, found)
+
+
+def _kronecker_roots(a: np.ndarray, b: np.ndarray) -> list[tuple[float, float, float]]:
     n = a.shape[0]
     eye = np.eye(n)
     scale = _scale(a, b)
     cands = _omega_candidates(a, b)
-    cands = cands[cands > 1e-9 * scale]
+    cands = cands[cands > 0.5 * _OMEGA_MIN * scale]
     # cluster candidates (repeated roots of the n^2 problem)
     centres: list[float] = []
     for w in cands:
@@ -807,27 +836,132 @@ def _crossing_families(a: np.ndarray, b: np.ndarray) -> tuple[CrossingFamily, ..
         for zz in z:
             th = float((-np.angle(zz)) % (2 * np.pi))
             om, th, res = _refine_crossing(a, b, w, th)
-            if om > 1e-9 * scale and res <= 1e-9 * scale:
+            if om > _OMEGA_MIN * scale and res <= 1e-9 * scale:
                 found.append((float(om), float(th % (2 * np.pi)), float(res)))
-    # merge coincident roots; multiplicity = number of merged z (each from the pencil counts once)
-    found.sort()
-    fams: list[CrossingFamily] = []
+    return found
+
+
+def _deflate_common_null(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    r"""Remove the eigenvalue 0 that :math:`A + zB` has for every :math:`z` (common null vectors).
+
+    With :math:`AV = BV = 0` and :math:`Q = [V, V_\perp]` orthogonal, :math:`Q^T(A + zB)Q` is block
+    upper triangular with a zero leading block, so
+    :math:`\det(j\omega I - A - zB) = (j\omega)^d \det(j\omega I - A_{22} - zB_{22})`; the same with
+    :math:`A^T, B^T` removes common left null vectors.
+    """
+    scale = _scale(a, b)
+    for _ in range(2):
+        _, sv, vh = np.linalg.svd(np.vstack([a, b]))
+        d = int(np.sum(sv <= 1e-12 * scale)) + (a.shape[0] - sv.size)
+        if d and d < a.shape[0]:
+            q = vh[::-1].T  # null vectors first
+            a = (q.T @ a @ q)[d:, d:]
+            b = (q.T @ b @ q)[d:, d:]
+        a, b = a.T, b.T
+    return a, b
+
+
+def _cluster_mean(a: np.ndarray, b: np.ndarray, th: float, target: complex) -> complex:
+    """Mean of the eigenvalues of A + e^{-j th} B clustered around the one nearest ``target``.
+
+    The mean of a semisimple cluster is smooth in ``th`` even where its members are not separable.
+    """
+    lam = np.linalg.eigvals(a + np.exp(-1j * th) * b)
+    c = lam[np.argmin(np.abs(lam - target))]
+    near = lam[np.abs(lam - c) <= 1e-6 * max(1.0, abs(c))]
+    return complex(np.mean(near))
+
+
+def _refine_sweep(a: np.ndarray, b: np.ndarray, th0: float, th1: float, target: complex) -> tuple[float, float]:
+    """Secant on Re(cluster mean)(theta) = 0 started from the two ends of a cell."""
+    f0 = _cluster_mean(a, b, th0, target)
+    f1 = _cluster_mean(a, b, th1, f0)
+    for _ in range(60):
+        if f1.real == f0.real:
+            break
+        th2 = th1 - f1.real * (th1 - th0) / (f1.real - f0.real)
+        th0, f0 = th1, f1
+        th1, f1 = th2, _cluster_mean(a, b, th2, f1)
+        if abs(th1 - th0) <= 1e-15 * max(1.0, abs(th1)):
+            break
+    return float(f1.imag), float(th1)
+
+
+def _sweep_roots(a: np.ndarray, b: np.ndarray) -> list[tuple[float, float, float]]:
+    scale = _scale(a, b)
+    a_full, b_full = a, b
+    a, b = _deflate_common_null(a, b)
+    n = a_full.shape[0]
+    min_width = 2 * np.pi / 2**16
+    om_min = _OMEGA_MIN * scale
+    found: list[tuple[float, float, float]] = []
+    if a.shape[0] == 0:
+        return found
+
+    def spectrum(th: float) -> np.ndarray:
+        return np.linalg.eigvals(a + np.exp(-1j * th) * b)
+
+    def suspects(l0: np.ndarray, l1: np.ndarray) -> np.ndarray:
+        """Eigenvalues at the left end that may meet the positive imaginary axis within the cell."""
+        j = np.argmin(np.abs(l0[:, None] - l1[None, :]), axis=1)
+        m1 = l1[j]
+        move = np.abs(m1 - l0)
+        upper = (l0.imag > om_min) | (m1.imag > om_min)
+        sign_change = np.sign(l0.real) != np.sign(m1.real)
+        close = np.minimum(np.abs(l0.real), np.abs(m1.real)) <= 2.0 * move + 1e-12 * scale
+        return upper & (sign_change | close)
+
+    def accept(om: float, th: float) -> None:
+        z = np.exp(-1j * th)
+        res = _sigma_min(1j * om * np.eye(n) - a_full - z * b_full)
+        if om > om_min and res <= 1e-9 * scale:
+            found.append((om, th % (2 * np.pi), res))
+
+    M = 512
+    grid = [2 * np.pi * i / M for i in range(M + 1)]
+    spec = [spectrum(t) for t in grid[:-1]]
+    spec.append(spec[0])
+    stack = [(grid[i], grid[i + 1], spec[i], spec[i + 1]) for i in range(M)]
+    evaluations = 0
+    while stack:
+        lo, hi, s_lo, s_hi = stack.pop()
+        sus = suspects(s_lo, s_hi)
+        if not np.any(sus):
+            continue
+        if hi - lo <= min_width or evaluations > 50000:
+            for lm in s_lo[sus]:
+                om, th = _refine_sweep(a, b, lo, hi, lm)
+                if lo - 1e-3 <= th <= hi + 1e-3:
+                    accept(om, th)
+            continue
+        mid = 0.5 * (lo + hi)
+        s_mid = spectrum(mid)
+        evaluations += 1
+        stack.append((lo, mid, s_lo, s_mid))
+        stack.append((mid, hi, s_mid, s_hi))
+    return found
+
+
+def _group_roots(a: np.ndarray, b: np.ndarray, found: list[tuple[float, float, float]]) -> tuple[CrossingFamily, ...]:
+    n = a.shape[0]
+    eye = np.eye(n)
+    scale = _scale(a, b)
+    found = sorted(found)
     groups: list[list[tuple[float, float, float]]] = []
     for f in found:
-        placed = False
         for grp in groups:
             g0 = grp[0]
             dth = abs((f[1] - g0[1] + np.pi) % (2 * np.pi) - np.pi)
             if abs(f[0] - g0[0]) <= 1e-8 * max(1.0, f[0]) and dth <= 1e-8:
                 grp.append(f)
-                placed = True
                 break
-        if not placed:
+        else:
             groups.append([f])
+    fams: list[CrossingFamily] = []
     for grp in groups:
         om, th, res = min(grp, key=lambda x: x[2])
-        # a cluster centre may have produced the same root several times; the multiplicity is
-        # the null-space dimension of Delta(j omega)
+        # the same root may have been found several times; the multiplicity is the null-space
+        # dimension of Delta(j omega)
         M = 1j * om * eye - a - np.exp(-1j * th) * b
         sv = np.linalg.svd(M, compute_uv=False)
         mult = int(np.sum(sv <= max(1e-7 * scale, 1e3 * res)))

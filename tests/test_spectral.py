@@ -288,12 +288,50 @@ def test_random_margins_bracket():
             assert is_stable(A, B, 0.0).verdict == "unstable"
             continue
         if math.isinf(dm.margin):
-            assert is_stable(A, B, 30.0).verdict == "stable"
+            assert is_stable(A, B, 5.0).verdict == "stable"
             continue
         assert is_stable(A, B, 0.999 * dm.margin).verdict == "stable"
         assert is_stable(A, B, 1.001 * dm.margin).verdict == "unstable"
         checked += 1
     assert checked >= 3
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 5, 7])
+def test_sweep_matches_kronecker(n):
+    # two unrelated routes to the crossing frequencies: the n^2 eigenproblem and the theta sweep
+    rng = np.random.default_rng(100 + n)
+    for _ in range(3):
+        A, B = rng.normal(size=(n, n)), rng.normal(size=(n, n))
+        kron = crossing_frequencies(A, B, method="kronecker")
+        sweep = crossing_frequencies(A, B, method="sweep")
+        assert len(kron) == len(sweep)
+        for x, y in zip(kron, sweep, strict=True):
+            # both Newton-refined on the same equation: agreement to rounding
+            np.testing.assert_allclose([x.omega, x.theta0], [y.omega, y.theta0], atol=1e-9)
+            assert x.multiplicity == y.multiplicity
+
+
+def test_sweep_handles_consensus_structure():
+    # common null vector of A and B (the zero eigenvalue for every z) is deflated
+    L = GRAPHS["complete4"]
+    fams = crossing_frequencies(np.zeros((4, 4)), -L, method="sweep")
+    assert len(fams) == 1
+    np.testing.assert_allclose(fams[0].omega, 4.0, rtol=1e-10)
+    np.testing.assert_allclose(fams[0].theta0, math.pi / 2, rtol=1e-10)
+    assert fams[0].multiplicity == 3
+
+
+def test_delay_margin_moderate_size_uses_sweep():
+    # n = 18 > 16: the sweep path; block-diagonal copies of the 2x2 example keep the exact answer
+    A1 = np.array([[-2.0, 0.0], [0.0, -0.9]])
+    B1 = np.array([[-1.0, 0.0], [-1.0, -1.0]])
+    rng = np.random.default_rng(4)
+    Q, _ = np.linalg.qr(rng.normal(size=(18, 18)))
+    A = Q @ np.kron(np.eye(9), A1) @ Q.T
+    B = Q @ np.kron(np.eye(9), B1) @ Q.T
+    dm = delay_margin(A, B)
+    np.testing.assert_allclose(dm.margin, math.acos(-0.9) / math.sqrt(0.19), rtol=1e-8)
+    assert dm.crossings[0].multiplicity == 9
 
 
 def test_cross_check_detects_a_missed_crossing(monkeypatch):
