@@ -1576,33 +1576,46 @@ def _necessary_condition(A: np.ndarray, B: np.ndarray, p: int, variant: str) -> 
     )
 
 
-def _solve_point(
-    A: np.ndarray, B: np.ndarray, Lam: np.ndarray, rhos: Sequence[float], variant: str, eps: float
-) -> GridPoint:
+def _scalars(rhos: Sequence[float], variant: str) -> dict[str, float]:
+    r1, r2, r3, r4, r5 = rhos
+    kappa, y_w = (1 / r1, r1**2) if variant == "corrected" else (r1, 1 / r1**2)
+    return {"kappa": kappa, "y_w": y_w, "c": r2**2 + r3**2 + r4**2, "r5sq": r5**2, "inv_r3": 1 / r3}
+
+
+def _blocks(
+    Pv: Any, Hv: Any, Dv: Any, Nv: Any, A: np.ndarray, B: np.ndarray, Lam: np.ndarray, k: dict[str, Any],
+    variant: str, lib: Any,
+) -> list[tuple[Any, int]]:
+    """Conditions as (matrix, sign): −1 means ≺ 0, +1 means ≻ 0, 0 means ⪰ 0 (``lib`` is cvxpy or numpy)."""
+    import cvxpy as cp
+
+    bmat = cp.bmat if lib is cp else np.block
+    eye = np.eye(A.shape[0])
+    X = bmat([[Pv @ A + A.T @ Pv + Hv + k["c"] * eye, k["kappa"] * (Pv @ B)], [k["kappa"] * (B.T @ Pv), -Dv]])
+    out = [(X, -1), (Hv - k["y_w"] * Dv, +1), (Pv, +1), (Hv, +1), (Nv, +1)]
+    if variant == "corrected":
+        out.append((Dv, +1))
+        out.append(
+            (bmat([[Nv @ Lam + Lam.T @ Nv - k["r5sq"] * eye, k["inv_r3"] * (Lam.T @ Pv)],
+                   [k["inv_r3"] * (Pv @ Lam), eye]]), +1)
+        )
+    else:
+        out.append((Dv - eye, 0))  # D ⪰ I: non-strict ('D ≫ I')
+        out.append((Nv @ Lam + Lam.T @ Nv - k["inv_r3"] * (Lam.T @ Lam), +1))
+    return out
+
+
+def _solve_grid(
+    A: np.ndarray, B: np.ndarray, Lam: np.ndarray, points: Sequence[Sequence[float]], variant: str, eps: float
+) -> tuple[GridPoint, ...]:
+    """Solve the conditions at every ρ point; one parametrised (DPP) problem, re-solved per point."""
     import cvxpy as cp
 
     m = A.shape[0]
-    r1, r2, r3, r4, r5 = rhos
-    c = r2**2 + r3**2 + r4**2
-    eye = np.eye(m)
     P, H, D, N = (cp.Variable((m, m), symmetric=True) for _ in range(4))
-
-    def blocks(Pv: Any, Hv: Any, Dv: Any, Nv: Any, lib: Any) -> list[tuple[Any, int]]:
-        """Conditions as (matrix, sign): sign −1 means matrix ≺ 0, +1 means ≻ 0."""
-        bmat = lib.bmat if lib is cp else np.block
-        kappa, y_w = (1 / r1, r1**2) if variant == "corrected" else (r1, 1 / r1**2)
-        X = bmat([[Pv @ A + A.T @ Pv + Hv + c * eye, kappa * (Pv @ B)], [kappa * (B.T @ Pv), -Dv]])
-        out = [(X, -1), (Hv - y_w * Dv, +1), (Pv, +1), (Hv, +1), (Nv, +1)]
-        if variant == "corrected":
-            out.append((Dv, +1))
-            out.append((bmat([[Nv @ Lam + Lam.T @ Nv - r5**2 * eye, (Lam.T @ Pv) / r3], [(Pv @ Lam) / r3, eye]]), +1))
-        else:
-            out.append((Dv - eye, 0))  # D ⪰ I: non-strict ('D ≫ I')
-            out.append((Nv @ Lam + Lam.T @ Nv - (Lam.T @ Lam) / r3, +1))
-        return out
-
+    par = {name: cp.Parameter(nonneg=True, name=name) for name in ("kappa", "y_w", "c", "r5sq", "inv_r3")}
     cons = []
-    for Xm, sign in blocks(P, H, D, N, cp):
+    for Xm, sign in _blocks(P, H, D, N, A, B, Lam, par, variant, cp):
         sym = 0.5 * (Xm + Xm.T)
         k = Xm.shape[0]
         if sign < 0:
@@ -1612,31 +1625,44 @@ def _solve_point(
         else:
             cons.append(sym >> 0)
     prob = cp.Problem(cp.Minimize(0), cons)
-    try:
-        with warnings.catch_warnings():  # "inaccurate" is reported in the status instead
-            warnings.simplefilter("ignore", UserWarning)
-            prob.solve(solver=cp.CLARABEL)
-        status = str(prob.status)
-    except cp.error.SolverError as exc:  # a failed solve is reported, not a verdict
-        status = f"solver error: {exc}"
-    recheck, worst = False, None
-    if P.value is not None:
-        vals = [0.5 * (M + M.T) for M in (P.value, H.value, D.value, N.value)]
-        margins = []
-        for Xm, sign in blocks(*vals, np):
-            ev = np.linalg.eigvalsh(0.5 * (Xm + Xm.T))
-            margins.append(-ev.max() if sign < 0 else ev.min() + (eps if sign == 0 else 0.0))
-        worst = float(min(margins))
-        # ε/2: the solver meets X ⪯ −εI only to its own tolerance (1e-8), far below ε/2
-        recheck = worst >= 0.5 * eps
-    return GridPoint(tuple(float(r) for r in rhos), status, recheck, worst)
+    out = []
+    for rhos in points:
+        vals = _scalars(rhos, variant)
+        for name, value in vals.items():
+            par[name].value = value
+        try:
+            with warnings.catch_warnings():  # "inaccurate" is reported in the status instead
+                warnings.simplefilter("ignore", UserWarning)
+                prob.solve(solver=cp.CLARABEL)
+            status = str(prob.status)
+        except cp.error.SolverError as exc:  # a failed solve is reported, not a verdict
+            status = f"solver error: {exc}"
+        recheck, worst = False, None
+        if P.value is not None and status in ("optimal", "optimal_inaccurate"):
+            mats = [0.5 * (M + M.T) for M in (P.value, H.value, D.value, N.value)]
+            margins = []
+            for Xm, sign in _blocks(*mats, A, B, Lam, vals, variant, np):
+                ev = np.linalg.eigvalsh(0.5 * (Xm + Xm.T))
+                margins.append(-ev.max() if sign < 0 else ev.min() + (eps if sign == 0 else 0.0))
+            worst = float(min(margins))
+            # ε/2: the solver meets X ⪯ −εI only to its own tolerance (1e-8), far below ε/2
+            recheck = worst >= 0.5 * eps
+        out.append(GridPoint(tuple(float(r) for r in rhos), status, recheck, worst))
+    return tuple(out)
+
+
+def _solve_point(
+    A: np.ndarray, B: np.ndarray, Lam: np.ndarray, rhos: Sequence[float], variant: str, eps: float
+) -> GridPoint:
+    """One solve of the conditions at the scalars ``rhos`` = (ρ1..ρ5)."""
+    return _solve_grid(A, B, Lam, [rhos], variant, eps)[0]
 
 
 def lmi_audit(
     cfg: Any = None,
     *,
     protocols: Sequence[str] = PROTOCOL_NAMES,
-    rho1_grid: Sequence[float] = (0.1, 1.0, 10.0),
+    rho1_grid: Sequence[float] = (0.1, 0.3, 1.0, 3.0, 10.0),
     rho_rest_grid: Sequence[float] = (0.1, 1.0),
 ) -> list[LMIResult]:
     r"""The paper's LMI conditions, printed and corrected, for each protocol.
@@ -1653,14 +1679,16 @@ def lmi_audit(
     eps = cfg.certify.epsilon
     p = cfg.network.adjacency_matrix.shape[0]
     out = []
+    solved: dict[tuple[bytes, bytes, bytes, str], tuple[tuple[GridPoint, ...], NecessaryCondition]] = {}
     for proto in protocols:
         A, B, Lam = network_matrices(cfg, proto)
         for variant in ("printed", "corrected"):
             t0 = time.perf_counter()
-            grid = tuple(
-                _solve_point(A, B, Lam, (r1, r, r, r, r), variant, eps) for r1 in rho1_grid for r in rho_rest_grid
-            )
-            nec = _necessary_condition(A, B, p, variant)
+            points = [(r1, r, r, r, r) for r1 in rho1_grid for r in rho_rest_grid]
+            key = (A.tobytes(), B.tobytes(), Lam.tobytes(), variant)
+            if key not in solved:  # 'paper' and 'compensated' share A, B: same problem, solved once
+                solved[key] = (_solve_grid(A, B, Lam, points, variant, eps), _necessary_condition(A, B, p, variant))
+            grid, nec = solved[key]
             out.append(
                 LMIResult(
                     protocol=proto,
