@@ -143,6 +143,33 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-order", type=int, default=4, help="highest Bessel-Legendre order compared (default 4)")
 
     p = sub.add_parser(
+        "report",
+        help="the stability report: HTML with figures, plus JSON",
+        formatter_class=raw,
+        epilog=(
+            "examples:\n"
+            "  stability report -o reports/paper --force      # the paper's configuration\n"
+            "  stability report study.toml -o out/study"
+        ),
+    )
+    _add_common(p)
+    p.add_argument("-o", "--output", type=Path, required=True, help="directory to write the report into")
+    p.add_argument("--force", action="store_true", help="replace a directory this tool did not create")
+    p.add_argument("--quick", action="store_true", help="shorter simulations (for a first look; stated in the report)")
+
+    p = sub.add_parser(
+        "audit",
+        help="equation-by-equation verdicts on the paper's stability proof",
+        formatter_class=raw,
+        epilog=(
+            "examples:\n"
+            "  stability audit                 # table: equation, claim, verdict, correction\n"
+            "  stability audit --json | python -m json.tool | less"
+        ),
+    )
+    _add_common(p)
+
+    p = sub.add_parser(
         "config",
         help="print the built-in paper configuration (TOML) to copy and edit",
         formatter_class=raw,
@@ -332,8 +359,52 @@ def _cmd_margin(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_report(args: argparse.Namespace) -> int:
+    from stability.certify import CERTIFIED
+    from stability.report import build_report
+
+    cfg = _load(args)
+    if sys.stderr.isatty():
+        from rich.progress import Progress
+
+        with Progress(transient=True) as bar:
+            task = bar.add_task("report", total=1.0)
+            result = build_report(cfg, args.output, force=args.force, quick=args.quick,
+                                  progress=lambda name, frac: bar.update(task, completed=frac, description=name))
+    else:
+        result = build_report(cfg, args.output, force=args.force, quick=args.quick)
+    summary = {
+        "directory": str(result.directory),
+        "verdict": result.verdict,
+        "html": str(result.directory / "report.html"),
+        "json": str(result.directory / "report.json"),
+        "figures": list(result.figures),
+        "timings": result.timings,
+    }
+    if args.json:
+        _print_json(summary)
+    else:
+        print(f"{result.verdict}: report written to {summary['html']} ({len(result.figures)} figures)")
+        for name, sec in result.timings.items():
+            print(f"  {name:<28} {sec:7.2f} s")
+    return 0 if result.verdict == CERTIFIED else 1
+
+
+def _cmd_audit(args: argparse.Namespace) -> int:
+    from stability.audit import run_audit
+
+    report = run_audit(_load(args))
+    if args.json:
+        print(report.to_json())
+    else:
+        print(report.to_text())
+    return 0 if report.all_hold else 1
+
+
 _COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
+    "audit": _cmd_audit,
     "certify": _cmd_certify,
+    "report": _cmd_report,
     "config": _cmd_config,
     "margin": _cmd_margin,
     "model": _cmd_model,

@@ -1,0 +1,613 @@
+"""The stability report: one self-contained HTML page, its data as JSON, and the figures as files.
+
+``build_report(cfg, out)`` computes everything from the configuration in front of it (model
+checks, proof audit, certificate, exact roots, simulations) and writes
+
+* ``out/report.html`` — verdict first; figures embedded as PNG data URIs, no network needed;
+* ``out/report.json`` — everything the page shows, as data;
+* ``out/figures/*.png`` and ``*.svg``.
+
+Writing goes to a temporary sibling directory that is renamed into place at the end, so an
+interrupted run leaves the previous report intact; a directory this tool did not create (no
+``.stability-report`` marker) is never replaced without ``force=True``.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import json
+import math
+import shutil
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")  # headless: figures are files, never windows
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from stability import spectral  # noqa: E402
+from stability.certify import Certificate, certify, margin_study, network_parts  # noqa: E402
+from stability.config import Config  # noqa: E402
+from stability.exceptions import ConfigError  # noqa: E402
+
+__all__ = ["MARKER", "Figure", "ReportResult", "build_report"]
+
+MARKER = ".stability-report"
+REGENERATE = "stability report -o reports/paper --force"
+
+
+@dataclass(frozen=True)
+class Figure:
+    """One figure: file stem, caption (what it shows and the metric behind it), and its PNG bytes."""
+
+    name: str
+    title: str
+    caption: str
+    png: bytes
+    svg: bytes
+
+
+@dataclass(frozen=True)
+class ReportResult:
+    """Where the report went and what it said."""
+
+    directory: Path
+    verdict: str
+    timings: dict[str, float]
+    figures: tuple[str, ...]
+    data: dict[str, Any] = field(repr=False)
+
+
+def _figure(fig: plt.Figure, name: str, title: str, caption: str) -> Figure:
+    png, svg = io.BytesIO(), io.BytesIO()
+    # Fixed metadata keeps the files identical from run to run (no creation date inside).
+    fig.savefig(png, format="png", dpi=110, bbox_inches="tight", metadata={"Software": None})
+    fig.savefig(svg, format="svg", bbox_inches="tight", metadata={"Date": None, "Creator": None})
+    plt.close(fig)
+    return Figure(name, title, caption, png.getvalue(), svg.getvalue())
+
+
+# --------------------------------------------------------------------------------------------
+# figures of the exact analysis
+# --------------------------------------------------------------------------------------------
+
+
+def roots_figure(cert: Certificate) -> Figure:
+    """Rightmost characteristic roots of every distinct part at the configured delay."""
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    seen: set[bytes] = set()
+    for part in cert.parts:
+        key = part.system.A0.tobytes() + part.system.A1.tobytes()
+        if key in seen:
+            continue
+        seen.add(key)
+        roots = part.exact.roots
+        ax.plot(roots.real, roots.imag, "o", ms=4, alpha=0.8, label=part.label[:40])
+    ax.axvline(0.0, color="k", lw=0.8)
+    ax.set_xlabel("Re s (1/s)")
+    ax.set_ylabel("Im s (rad/s)")
+    ax.set_title(f"rightmost characteristic roots at τ = {cert.tau:g} s")
+    if len(seen) <= 8:
+        ax.legend(fontsize=7, loc="best")
+    ax.grid(alpha=0.3)
+    right = cert.rightmost_root
+    caption = (
+        f"Rightmost roots of det(sI − A0 − A1 e^(−sτ)) = 0 for each distinct part of the delayed subsystem "
+        f"at τ = {cert.tau:g} s (Chebyshev collocation refined by Newton). Rightmost root overall: "
+        f"{right.real:.4g}{right.imag:+.4g}j; roots at s = 0 that exist for every τ are structural."
+    )
+    return _figure(fig, "roots", "Characteristic roots", caption)
+
+
+def abscissa_figure(cert: Certificate, *, points: int = 80) -> tuple[Figure, dict[str, Any]]:
+    """Spectral abscissa (modulo structural zero roots) against τ, stability intervals shaded."""
+    systems: dict[bytes, Any] = {}
+    for part in cert.parts:
+        systems.setdefault(part.system.A0.tobytes() + part.system.A1.tobytes(), part)
+    finite = [p.margin.margin for p in systems.values() if math.isfinite(p.margin.margin) and p.margin.margin > 0]
+    tau_hi = max([2.0 * cert.tau, 1.5 * max(finite, default=0.0), 0.1])
+    taus = np.linspace(0.0, tau_hi, points)
+    curve = np.full(points, -np.inf)
+    zero_roots = any(p.exact.zero_root_multiplicity for p in systems.values())
+    for part in systems.values():
+        vals = np.array([spectral.is_stable(part.system.A0, part.system.A1, t).abscissa for t in taus])
+        curve = np.maximum(curve, vals)
+    intervals: list[tuple[float, float]] = [(0.0, math.inf)]
+    for part in systems.values():
+        intervals = [
+            (max(lo1, lo2), min(hi1, hi2))
+            for lo1, hi1 in intervals
+            for lo2, hi2 in part.margin.intervals
+            if max(lo1, lo2) < min(hi1, hi2)
+        ]
+    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    for lo, hi in intervals:
+        ax.axvspan(lo, min(hi, tau_hi), color="tab:green", alpha=0.15, lw=0)
+    ax.plot(taus, curve, color="tab:blue", lw=1.6, label="spectral abscissa")
+    ax.axhline(0.0, color="k", lw=0.8)
+    ax.axvline(cert.tau, color="tab:red", ls="--", lw=1.2, label=f"configured τ = {cert.tau:g} s")
+    if cert.tau_exact is not None and math.isfinite(cert.tau_exact):
+        ax.axvline(cert.tau_exact, color="tab:green", ls=":", lw=1.2, label=f"exact margin {cert.tau_exact:.4g} s")
+    if math.isfinite(cert.tau_max_lmi) and cert.tau_max_lmi > 0:
+        ax.axvline(cert.tau_max_lmi, color="tab:purple", ls="-.", lw=1.0, label=f"LMI τ_max {cert.tau_max_lmi:.4g} s")
+    ax.set_xlim(0, tau_hi)
+    ax.set_xlabel("delay τ (s)")
+    ax.set_ylabel("max Re s (1/s)")
+    ax.legend(fontsize=7, loc="best")
+    ax.grid(alpha=0.3)
+    shaded = "; ".join(f"[{lo:.4g}, {hi:.4g})" for lo, hi in intervals) or "none"
+    caption = (
+        "Largest real part of the characteristic roots (structural zero roots excluded) against the delay; "
+        f"green: stability intervals from the crossing analysis ({shaded}). "
+        + ("A root at s = 0 exists for every τ: the loop is marginal, not asymptotically stable. " if zero_roots else "")
+        + f"Dashed: the configured τ = {cert.tau:g} s."
+    )
+    data = {"tau": taus.tolist(), "abscissa": curve.tolist(), "intervals": [[lo, hi] for lo, hi in intervals]}
+    return _figure(fig, "abscissa", "Spectral abscissa against the delay", caption), data
+
+
+# --------------------------------------------------------------------------------------------
+# the page
+# --------------------------------------------------------------------------------------------
+
+_CSS = """
+body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;max-width:1100px;margin:2em auto;
+padding:0 1em;color:#1d2330;line-height:1.45}
+h1{font-size:1.7em;margin-bottom:.2em} h2{border-bottom:1px solid #d5d9e0;padding-bottom:.2em;margin-top:2em}
+.cmd{font-family:ui-monospace,Menlo,Consolas,monospace;background:#f2f4f7;padding:.1em .4em;border-radius:4px}
+.verdict{border-radius:8px;padding:1em 1.3em;margin:1em 0;border:2px solid}
+.certified{background:#e9f7ee;border-color:#2f9e55} .not-certified{background:#fdecec;border-color:#c93c3c}
+.inconclusive{background:#fff6e0;border-color:#c99a1b}
+.verdict b.big{font-size:1.4em;text-transform:uppercase}
+table{border-collapse:collapse;margin:.8em 0;font-size:.92em} td,th{border:1px solid #d5d9e0;padding:.3em .55em;
+vertical-align:top;text-align:left} th{background:#f2f4f7}
+pre{background:#f7f8fa;border:1px solid #e2e5ea;padding:.7em;overflow-x:auto;font-size:.85em}
+figure{margin:1.2em 0} figure img{max-width:100%;border:1px solid #e2e5ea} figcaption{font-size:.9em;color:#414a5c}
+.holds{color:#2f9e55;font-weight:600} .fails{color:#c93c3c;font-weight:600} .other{color:#8a6d1b;font-weight:600}
+"""
+
+
+def _esc(x: Any) -> str:
+    return html.escape(str(x))
+
+
+def _num(x: Any, digits: int = 6) -> str:
+    if x is None:
+        return "none"
+    if isinstance(x, str):
+        return x
+    if isinstance(x, float) and math.isinf(x):
+        return "∞"
+    return f"{x:.{digits}g}"
+
+
+def _table(header: list[str], rows: list[list[Any]], raw: bool = False) -> str:
+    head = "".join(f"<th>{_esc(h)}</th>" for h in header)
+    body = "".join("<tr>" + "".join(f"<td>{c if raw else _esc(c)}</td>" for c in row) + "</tr>" for row in rows)
+    return f"<table><tr>{head}</tr>{body}</table>"
+
+
+def _img(fig: Figure) -> str:
+    data = base64.b64encode(fig.png).decode("ascii")
+    return (
+        f'<figure id="fig-{fig.name}"><img alt="{_esc(fig.title)}" src="data:image/png;base64,{data}">'
+        f"<figcaption><b>{_esc(fig.title)}.</b> {_esc(fig.caption)}</figcaption></figure>"
+    )
+
+
+def _json_ready(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _json_ready(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_ready(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _json_ready(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        x = float(obj)
+        return x if math.isfinite(x) else ("inf" if x > 0 else "-inf" if x < 0 else "nan")
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (np.bool_,)):
+        return bool(obj)
+    if isinstance(obj, complex):
+        return [obj.real, obj.imag]
+    return obj
+
+
+# --------------------------------------------------------------------------------------------
+# output directory handling
+# --------------------------------------------------------------------------------------------
+
+
+def _check_target(out: Path, force: bool) -> None:
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"-o: expected a directory, found a file at {out}")
+    if out.is_dir() and any(out.iterdir()) and not (out / MARKER).exists() and not force:
+        raise ConfigError(
+            f"-o: {out} exists and was not created by `stability report`; pass --force to replace it"
+        )
+
+
+def _install(tmp: Path, out: Path) -> None:
+    """Move the finished report into place; the old one is removed only after the new one is there."""
+    backup = None
+    if out.exists():
+        backup = out.with_name(f".{out.name}.old-{time.time_ns()}")
+        out.rename(backup)
+    tmp.rename(out)
+    if backup is not None:
+        shutil.rmtree(backup, ignore_errors=True)
+
+
+Progress = Callable[[str, float], None]
+
+
+def build_report(
+    cfg: Config,
+    out: str | Path,
+    *,
+    force: bool = False,
+    quick: bool = False,
+    progress: Progress | None = None,
+) -> ReportResult:
+    """Compute and write the stability report of ``cfg`` into ``out``.
+
+    Parameters
+    ----------
+    cfg
+        The validated configuration.
+    out
+        Target directory (created; replaced only if this tool created it, or with ``force``).
+    progress
+        Called as ``progress(part_name, fraction_done)`` while the report is built.
+    """
+    out = Path(out)
+    _check_target(out, force)
+    parent = out.resolve().parent
+    parent.mkdir(parents=True, exist_ok=True)
+    notify: Progress = progress or (lambda name, frac: None)
+    timings: dict[str, float] = {}
+    data: dict[str, Any] = {"config": cfg.to_dict(), "source": cfg.source, "regenerate": REGENERATE}
+    figures: list[Figure] = []
+
+    def step(name: str, frac: float, fn: Callable[[], Any]) -> Any:
+        notify(name, frac)
+        t0 = time.perf_counter()
+        value = fn()
+        timings[name] = time.perf_counter() - t0
+        return value
+
+    from stability.model import derive_model
+
+    model = step("model", 0.0, lambda: derive_model(cfg.robot))
+    checks = step("model checks", 0.05, lambda: model.checks)
+    data["model"] = {
+        "geometry": cfg.robot.geometry,
+        "M": [[str(e) for e in row] for row in model.display("M").tolist()],
+        "C": [[str(e) for e in row] for row in model.display("C").tolist()],
+        "G": [str(e) for e in model.display("G")],
+        "checks": checks.as_dict(),
+        "bounds": {"m_min": checks.m_min, "m_max": checks.m_max},
+    }
+    cert = step("certificate", 0.15, lambda: certify(cfg))
+    data["certificate"] = cert.to_dict()
+    _, parts = network_parts(cfg)
+    study = step(
+        "margin study",
+        0.3,
+        lambda: margin_study([s for _, s, _ in parts], epsilon=cfg.certify.epsilon, labels=tuple(p[0] for p in parts)),
+    )
+    data["margin_study"] = study.to_dict()
+    figures.append(step("roots figure", 0.45, lambda: roots_figure(cert)))
+    fig, abscissa = step("abscissa figure", 0.5, lambda: abscissa_figure(cert))
+    figures.append(fig)
+    data["abscissa"] = abscissa
+    from stability.audit import run_audit
+
+    audit = step("proof audit", 0.52, lambda: run_audit(cfg))
+    data["audit"] = audit.to_dict()
+    timings.update(simulation_sections(cfg, data, figures, notify, quick=quick))
+
+    notify("writing", 0.95)
+    data["timings"] = timings
+    data["figures"] = [{"name": f.name, "title": f.title, "caption": f.caption} for f in figures]
+    page = render_html(data, figures)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=parent))
+    tmp.chmod(0o755)  # mkdtemp makes it private; a report is meant to be read
+    try:
+        (tmp / "figures").mkdir()
+        for f in figures:
+            (tmp / "figures" / f"{f.name}.png").write_bytes(f.png)
+            (tmp / "figures" / f"{f.name}.svg").write_bytes(f.svg)
+        (tmp / "report.json").write_text(json.dumps(_json_ready(data), indent=2, ensure_ascii=False) + "\n")
+        (tmp / "report.html").write_text(page, encoding="utf-8")
+        (tmp / MARKER).write_text("written by `stability report`; safe to replace with a new report\n")
+        _install(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    notify("done", 1.0)
+    return ReportResult(
+        directory=out,
+        verdict=cert.verdict,
+        timings=timings,
+        figures=tuple(f.name for f in figures),
+        data=data,
+    )
+
+
+def render_html(data: dict[str, Any], figures: list[Figure]) -> str:
+    """The report page from its data and figures (pure function of them)."""
+    cert = data["certificate"]
+    klass = cert["verdict"].replace(" ", "-")
+    order = "" if cert["order"] is None else f", order {cert['order']}"
+    ratio = "none" if cert["ratio"] is None else f"{cert['ratio']:.4f}"
+    figs = {f.name: f for f in figures}
+    parts: list[str] = [
+        "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
+        "<meta name='viewport' content='width=device-width, initial-scale=1'>",
+        f"<title>stability report: {_esc(cert['verdict'])}</title><style>{_CSS}</style></head><body>",
+        "<h1>Stability report</h1>",
+        f"<p>Configuration: {_esc(data['source'])}. Regenerate with <span class='cmd'>{_esc(data['regenerate'])}</span>.</p>",
+        f"<div class='verdict {klass}'><b class='big'>{_esc(cert['verdict'])}</b> for τ = {cert['tau']:g} s by the "
+        f"{_esc(cert['method'])} functional{order} ({_esc(cert['protocol'])} protocol).<br>"
+        f"Exact delay margin: <b>{_esc(_num(cert['tau_exact']))}</b> s; largest τ the LMI certifies: "
+        f"<b>{_esc(_num(cert['tau_max_lmi']))}</b> s; ratio {ratio}.<br>{_esc(cert['reason'])}</div>",
+    ]
+    # configuration
+    cfg_rows = [[sec, key, json.dumps(val)] for sec, vals in data["config"].items() for key, val in vals.items()]
+    parts += ["<h2>Configuration</h2>", _table(["section", "key", "value"], cfg_rows)]
+    # model
+    m = data["model"]
+    parts += [
+        "<h2>Derived model</h2>",
+        f"<p>{_esc(m['geometry'])} arm, uniform solid cylinders. M(q) is the Hessian of the kinetic energy in q̇, "
+        "C(q, q̇) comes from the Christoffel symbols of M, G(q) = ∂U/∂q.</p>",
+    ]
+    for name in ("M", "G"):
+        rows = m[name] if name == "M" else [[g] for g in m[name]]
+        parts.append(f"<p><b>{name}</b></p>" + _table([f"{name} row/col"] + [str(j + 1) for j in range(len(rows[0]))],
+                                                        [[i + 1, *r] for i, r in enumerate(rows)]))
+    checks = [[k, "<span class='holds'>pass</span>" if v else "<span class='fails'>FAIL</span>"] for k, v in m["checks"].items()]
+    parts.append(_table(["property", "check"], checks, raw=True))
+    parts.append(
+        f"<p>Eigenvalues of M over the joint space: m_min = {m['bounds']['m_min']:.6g}, m_max = {m['bounds']['m_max']:.6g} "
+        "(grid plus local refinement).</p>"
+    )
+    # audit (optional section)
+    if "audit" in data:
+        parts += _audit_html(data["audit"])
+    # certificate
+    parts += ["<h2>Certificate</h2>", f"<p>Sliding subsystem: {_esc(cert['sliding']['verdict'])} — {_esc(cert['sliding']['reason'])}</p>"]
+    rows = []
+    for p in cert["parts"]:
+        root = p["rightmost_root"]
+        root_txt = "none" if root is None else f"{root[0]:.4g}{root[1]:+.4g}j"
+        if p["zero_roots"]:
+            root_txt += f" (+{p['zero_roots']} at s = 0)"
+        rows.append([p["label"], p["lmi_verdict"], p["exact_verdict"], root_txt, _num(p["tau_max_lmi"]), _num(p["tau_exact"])])
+    parts.append(_table(["part", "LMI at τ", "exact at τ", "rightmost root", "τ_max (LMI)", "τ exact"], rows))
+    mins = [[k, f"{v:.4g}"] for k, v in cert["min_eigenvalues"].items()]
+    parts.append("<details><summary>Decision-matrix margins (min eigenvalue of each condition, NumPy re-check)</summary>"
+                 + _table(["condition", "margin"], mins) + "</details>")
+    ms = data["margin_study"]
+    parts.append("<h3>Conservatism: the largest τ each functional certifies</h3>")
+    parts.append(_table(
+        ["method", "order", "τ_max (s)", "τ_max / τ_exact"],
+        [[r["method"], "-" if r["order"] is None else r["order"], _num(r["tau_max"]),
+          "-" if r["ratio"] is None else f"{r['ratio']:.6f}"] for r in ms["lmi"]],
+    ))
+    ex = ms["exact"]
+    parts.append(f"<p>Exact delay margin {_esc(_num(ex['margin']))} s; stability intervals: "
+                 + _esc(", ".join(f"[{_num(lo)}, {_num(hi)})" for lo, hi in ex["intervals"]) or "none")
+                 + (" (marginal: structural zero roots)" if ex["marginal"] else "") + ".</p>")
+    for name in ("roots", "abscissa"):
+        if name in figs:
+            parts.append(_img(figs[name]))
+    # simulations (optional)
+    sim_figs = [f for f in figures if f.name not in ("roots", "abscissa")]
+    if sim_figs or "simulation" in data:
+        parts.append("<h2>Simulation</h2>")
+        if "simulation" in data:
+            parts += _simulation_html(data["simulation"])
+        parts += [_img(f) for f in sim_figs]
+    # timings
+    parts.append("<h2>How long each part took</h2>")
+    parts.append(_table(["part", "seconds"], [[k, f"{v:.2f}"] for k, v in data["timings"].items()]))
+    parts.append("</body></html>")
+    return "\n".join(parts)
+
+
+def _audit_html(audit: dict[str, Any]) -> list[str]:
+    rows = []
+    for c in audit.get("claims", []):
+        v = str(c.get("verdict", ""))
+        cls = "holds" if v == "holds" else "fails" if v == "fails" else "other"
+        rows.append([_esc(c.get("equation", c.get("id", ""))), _esc(c.get("claim", "")), f"<span class='{cls}'>{_esc(v)}</span>",
+                     _esc(c.get("correction") or "")])
+    out = ["<h2>Proof audit</h2>", "<p>Every numbered equation of the paper's §2–§4 checked by computation from the "
+           "definitions before it.</p>", _table(["equation", "claim (as printed)", "verdict", "correction"], rows, raw=True)]
+    if audit.get("lmi"):
+        out.append("<details><summary>The paper's LMI conditions on P, H, D, N, R</summary><pre>"
+                   + _esc(json.dumps(_json_ready(audit["lmi"]), indent=2, ensure_ascii=False)) + "</pre></details>")
+    return out
+
+
+def _simulation_html(sim: dict[str, Any]) -> list[str]:
+    out = []
+    for name, block in sim.items():
+        if isinstance(block, dict) and "metrics" in block:
+            met = block["metrics"]
+            rows = [[k, _esc(json.dumps(_json_ready(v)))] for k, v in met.items()]
+            out.append(f"<h3>{_esc(name)}</h3>" + _table(["metric", "value"], rows))
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# simulation and audit sections
+# --------------------------------------------------------------------------------------------
+
+_JOINTS = ("joint 1 (yaw)", "joint 2", "joint 3")
+
+
+def _trajectory_figures(run: Any, cfg: Config) -> list[Figure]:
+    """Positions and velocities of every robot against the desired trajectory (paper Figs. 3, 8, 10)."""
+    t = run.t
+    sl = slice(None, None, max(1, t.size // 2000))
+    qd = run.qd
+    dqd = np.array(cfg.trajectory.amplitude) * np.array(cfg.trajectory.omega) * np.cos(np.outer(t, cfg.trajectory.omega))
+    figs = []
+    m = run.metrics
+    for name, values, desired, unit, title in (
+        ("positions", run.q, qd, "rad", "Joint positions of every robot"),
+        ("velocities", run.dq, dqd, "rad/s", "Joint velocities of every robot"),
+    ):
+        fig, axes = plt.subplots(3, 1, figsize=(7.2, 6.4), sharex=True)
+        for k, ax in enumerate(axes):
+            for i in range(values.shape[1]):
+                ax.plot(t[sl], values[sl, i, k], lw=1.0, label=f"robot {i + 1}")
+            ax.plot(t[sl], desired[sl, k], "k--", lw=1.0, label="desired")
+            ax.set_ylabel(f"{_JOINTS[k]} ({unit})", fontsize=8)
+            ax.grid(alpha=0.3)
+        axes[0].legend(fontsize=7, ncol=4, loc="upper right")
+        axes[-1].set_xlabel("t (s)")
+        fig.suptitle(f"{run.protocol} protocol, {run.controller.upper()}, τ = {run.delay:g} s", fontsize=10)
+        if name == "positions" and m is not None:
+            caption = (
+                f"Positions q_i(t) of the {values.shape[1]} robots against q_d(t) (dashed); nonlinear arms, "
+                f"{run.controller.upper()}, {run.protocol} protocol, RK4 step {run.step:g} s ({run.backend}). "
+                f"Over the last {m.window:g} s: tracking RMS per joint (network mean) "
+                + ", ".join(f"{v:.3g}" for v in np.mean(m.tracking_rms, axis=0))
+                + " rad; mean tracking error (common-mode offset) "
+                + ", ".join(f"{v:+.3g}" for v in m.mean_tracking)
+                + " rad; synchronisation RMS "
+                + ", ".join(f"{v:.3g}" for v in m.sync_rms)
+                + " rad."
+            )
+        else:
+            caption = (
+                f"Velocities of the robots against the desired velocity (dashed), same run. "
+                f"Velocity synchronisation is what the paper's Fig. 10 shows."
+            )
+        figs.append(_figure(fig, name, title, caption))
+    return figs
+
+
+def _torque_figure(study: dict[str, Any]) -> Figure:
+    s = study["series"]
+    t = np.asarray(s["t"])
+    smc, sos = np.asarray(s["tau_smc"]), np.asarray(s["tau_sosmc"])
+    fig, axes = plt.subplots(3, 2, figsize=(8.4, 6.0), sharex=True)
+    for k in range(3):
+        axes[k, 0].plot(t, smc[:, k], lw=0.6, color="tab:red")
+        axes[k, 1].plot(t, sos[:, k], lw=0.8, color="tab:blue")
+        axes[k, 0].set_ylabel(f"τ{k + 1} (N·m)", fontsize=8)
+        for ax in axes[k]:
+            ax.grid(alpha=0.3)
+    axes[0, 0].set_title("classical SMC (Fig. 7a)", fontsize=9)
+    axes[0, 1].set_title("second-order SMC (Fig. 7b)", fontsize=9)
+    for ax in axes[-1]:
+        ax.set_xlabel("t (s)")
+    caption = (
+        "Torques of robot 1 under the classical SMC and the SOSMC on the same network. Chattering index over the "
+        f"metrics window: total variation of the torque per second is {study['tv_ratio']:.3g}× larger for the SMC; "
+        f"share of torque power above 10 Hz {study['hf_smc']:.3g} (SMC) against {study['hf_sosmc']:.3g} (SOSMC)."
+    )
+    return _figure(fig, "torques", "Chattering: classical SMC against SOSMC", caption)
+
+
+def _sync_figure(study: dict[str, Any]) -> Figure:
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.2, 5.6), sharex=True)
+    lines = []
+    for proto, block in study.items():
+        t = np.asarray(block["t"])
+        ax1.semilogy(t, np.maximum(np.asarray(block["sync_error"]), 1e-12), lw=1.0, label=proto)
+        mean = np.asarray(block["mean_tracking_error"])
+        ax2.plot(t, mean[:, 0], lw=1.0, label=f"{proto}, joint 1")
+        pred = block["predicted"].get("offset")
+        meas = block["measured_offset"]
+        lines.append(
+            f"{proto}: measured mean tracking error (joint 1) {meas[0]:+.3g} rad"
+            + (f", predicted offset {pred[0]:+.3g} rad" if pred is not None else "")
+            + f", max |Σ z_i| = {block['max_abs_sum_z']:.2g}"
+        )
+    ax1.set_ylabel("sync error (rad)")
+    ax1.legend(fontsize=7)
+    ax1.grid(alpha=0.3, which="both")
+    ax2.set_ylabel("mean η, joint 1 (rad)")
+    ax2.set_xlabel("t (s)")
+    ax2.legend(fontsize=7)
+    ax2.grid(alpha=0.3)
+    caption = (
+        "Top: synchronisation error sqrt(mean_i |q_i − q̄|²) for each coupling protocol. Bottom: network-mean tracking "
+        "error of joint 1; with the paper's and the compensated protocol it settles to an offset predicted by the "
+        "characteristic root at s = 0, with the symmetric protocol it goes to zero. " + "; ".join(lines) + "."
+    )
+    return _figure(fig, "sync", "Synchronisation and the common mode, per protocol", caption)
+
+
+def _noise_figure(study: dict[str, Any]) -> Figure:
+    t = np.asarray(study["series"]["t"])
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9.0, 3.6))
+    for d in study["levels"]:
+        eta = np.asarray(study["series"][f"{d:g}"])
+        ax1.plot(t, eta[:, 0], lw=0.8, label=f"{100 * d:g} %")
+    ax1.set_xlabel("t (s)")
+    ax1.set_ylabel("robot 1, joint 1: η (rad)")
+    ax1.legend(fontsize=7, title="noise d", title_fontsize=7)
+    ax1.grid(alpha=0.3)
+    levels = 100 * np.asarray(study["levels"])
+    ax2.plot(levels, study["tracking_rms_mean"], "o-")
+    ax2.set_xlabel("noise level d (%)")
+    ax2.set_ylabel("tracking RMS, network mean (rad)")
+    ax2.grid(alpha=0.3)
+    caption = (
+        "Measurement noise x_m = x(1 + b), b uniform in [−d, d] per sample (paper §5, Figs. 3–6). Left: tracking error "
+        "of robot 1, joint 1 at each level; right: network-mean tracking RMS over the metrics window against d: "
+        + ", ".join(f"{lv:g} %: {v:.3g} rad" for lv, v in zip(levels, study["tracking_rms_mean"], strict=True))
+        + "."
+    )
+    return _figure(fig, "noise", "Robustness to measurement noise", caption)
+
+
+def simulation_sections(cfg: Config, data: dict[str, Any], figures: list[Figure], notify: Progress,
+                        *, quick: bool = False) -> dict[str, float]:
+    """Run the simulations behind the paper's Figs. 3–10 and add their figures and metrics."""
+    from stability.simulate import chattering_study, noise_study, simulate, sync_study
+
+    timings: dict[str, float] = {}
+    kwargs: dict[str, Any] = {"duration": min(cfg.simulation.duration, 3.0)} if quick else {}
+    sim: dict[str, Any] = {"quick": quick, "duration": kwargs.get("duration", cfg.simulation.duration)}
+
+    def timed(name: str, frac: float, fn: Callable[[], Any]) -> Any:
+        notify(name, frac)
+        t0 = time.perf_counter()
+        value = fn()
+        timings[name] = time.perf_counter() - t0
+        return value
+
+    run = timed("simulation: configured run", 0.55, lambda: simulate(cfg, **kwargs))
+    sim["configured run"] = {"metrics": run.metrics.to_dict() if run.metrics else None, "backend": run.backend,
+                             "real_time_factor": run.real_time_factor}
+    figures.extend(_trajectory_figures(run, cfg))
+    chat = timed("simulation: SMC vs SOSMC", 0.65, lambda: chattering_study(cfg, **kwargs))
+    sim["chattering"] = {k: v for k, v in chat.items() if k != "series"}
+    figures.append(_torque_figure(chat))
+    sync = timed("simulation: protocols", 0.75, lambda: sync_study(cfg, **kwargs))
+    sim["protocols"] = {p: {k: v for k, v in b.items() if k not in ("t", "sync_error", "mean_tracking_error")}
+                        for p, b in sync.items()}
+    figures.append(_sync_figure(sync))
+    noise = timed("simulation: noise sweep", 0.85, lambda: noise_study(cfg, **kwargs))
+    sim["noise"] = {k: v for k, v in noise.items() if k != "series"}
+    figures.append(_noise_figure(noise))
+    data["simulation"] = sim
+    return timings
