@@ -38,6 +38,13 @@ Numerics
   transmits what it measures, so the delayed value a neighbour uses at stage time
   :math:`t_k + c h` is :math:`x_j(t_{k-N} + c h)(1 + b_{j, k-N})`; the history is transmitted
   noise-free. The plant always integrates the truth.
+* Switching held over a step: with true ``sign()`` the switching value is taken at the step's
+  first stage and held through the other three (a sampled switch, as a digital controller
+  applies it). Evaluated afresh at every stage, RK4 has a spurious fixed point: for
+  :math:`|s| < Kh/2`, :math:`\dot s = -K\,\mathrm{sgn}(s)` gives stage signs
+  :math:`(+,-,+,-)` and :math:`s_{k+1} = s_k` exactly, so the switch cancels inside the step and
+  the grid torque shows no chattering at all. ``tanh`` switching is smooth and is not held (RK4
+  keeps order 4).
 * Backends: ``jit`` (the RK4 step compiled by CasADi's JIT with the system C compiler, ``-O2
   -ffp-contract=off``: no fast-math, no ``-march=native``, no FMA contraction, so results are bit
   for bit those of the virtual machine), ``vm`` (CasADi's SX virtual machine), ``numpy`` (an
@@ -205,8 +212,12 @@ def _sgn(plan: _Plan, x: Any, width: float) -> Any:
     return ca.sign(x) if plan.switching == "sign" else ca.tanh(x / width)
 
 
-def _casadi_rhs(plan: _Plan) -> ca.Function:
-    """``rhs(x, t, Dq, Ddq, nf) -> (xdot, tau, s)``; ``Dq, Ddq`` the measured delayed q, dq."""
+def _casadi_rhs(plan: _Plan, held: bool) -> ca.Function:
+    """``rhs(x, t, Dq, Ddq, nf, sw) -> (xdot, tau, s, switch)``; ``Dq, Ddq`` measured delayed q, dq.
+
+    ``switch`` is the value of ``sgn(.)`` at this state; with ``held`` and ``sign`` switching the
+    function uses the input ``sw`` instead (the value held from the step's first stage).
+    """
     p, n = plan.p, _N
     plant = derive_model(plan.robot).casadi
     est = derive_model(plan.model_robot).casadi
@@ -215,6 +226,8 @@ def _casadi_rhs(plan: _Plan) -> ca.Function:
     Dq = ca.SX.sym("Dq", p * n)
     Ddq = ca.SX.sym("Ddq", p * n)
     nf = ca.SX.sym("nf", 2 * p * n)
+    sw = ca.SX.sym("sw", p * n)
+    use_held = held and plan.switching == "sign"
     amp, om = ca.DM(plan.amplitude), ca.DM(plan.omega)
     qd = amp * ca.sin(om * t)
     dqd = amp * om * ca.cos(om * t)
@@ -242,7 +255,7 @@ def _casadi_rhs(plan: _Plan) -> ca.Function:
     else:
         qdel, dqdel = qm, dqm
 
-    out_x, out_tau, out_s = [], [], []
+    out_x, out_tau, out_s, out_sw = [], [], [], []
     for i in range(p):
         xi = ca.SX.zeros(n)
         dxi = ca.SX.zeros(n)
@@ -265,15 +278,17 @@ def _casadi_rhs(plan: _Plan) -> ca.Function:
         s = deta + xi + lam * eps
         base = ddqd - dxi - lam * (deta + xi)
         if plan.kind == "sosmc":
-            wdir = ca.mtimes(lz, ca.vertcat(s, sgs[i]))
-            v = -Q * _sgn(plan, wdir, plan.boundary)
+            own = _sgn(plan, ca.mtimes(lz, ca.vertcat(s, sgs[i])), plan.boundary)
+            v = -Q * (sw[n * i : n * (i + 1)] if use_held else own)
             dsigma = -mu * mu * s - 2.0 * mu * sgs[i] + v
             u = base + sgs[i]
         elif plan.kind == "smc":
             dsigma = ca.SX.zeros(n)
-            u = base - K * _sgn(plan, s, plan.boundary)
+            own = _sgn(plan, s, plan.boundary)
+            u = base - K * (sw[n * i : n * (i + 1)] if use_held else own)
         else:
             dsigma = ca.SX.zeros(n)
+            own = ca.SX.zeros(n)
             u = None
         if u is None:
             tau = ca.SX.zeros(n)
@@ -286,12 +301,13 @@ def _casadi_rhs(plan: _Plan) -> ca.Function:
         out_x.append(ca.vertcat(dqs[i], ddq, xi, dsigma))
         out_tau.append(tau)
         out_s.append(s)
+        out_sw.append(own)
     return ca.Function(
         "rhs",
-        [x, t, Dq, Ddq, nf],
-        [ca.vertcat(*out_x), ca.vertcat(*out_tau), ca.vertcat(*out_s)],
-        ["x", "t", "Dq", "Ddq", "nf"],
-        ["xdot", "tau", "s"],
+        [x, t, Dq, Ddq, nf, sw],
+        [ca.vertcat(*out_x), ca.vertcat(*out_tau), ca.vertcat(*out_s), ca.vertcat(*out_sw)],
+        ["x", "t", "Dq", "Ddq", "nf", "sw"],
+        ["xdot", "tau", "s", "switch"],
     )
 
 
@@ -334,7 +350,8 @@ class _Compiled:
 @lru_cache(maxsize=16)
 def _compile(plan: _Plan, backend: str) -> _Compiled:
     start = time.perf_counter()
-    rhs = _casadi_rhs(plan)
+    rhs = _casadi_rhs(plan, held=False)
+    rhs_held = _casadi_rhs(plan, held=True)
     p, n, h = plan.p, _N, plan.h
     pn = p * n
     x = ca.SX.sym("x", _STATE * p)
@@ -342,10 +359,11 @@ def _compile(plan: _Plan, backend: str) -> _Compiled:
     D = ca.SX.sym("D", 6 * pn)  # measured delayed q (start, mid, end), dq (start, mid, end)
     nf = ca.SX.sym("nf", 2 * pn)
     dq_at = [D[k * pn : (k + 1) * pn] for k in range(6)]
-    k1, tau1, s1 = rhs(x, t, dq_at[0], dq_at[3], nf)
-    k2, _, _ = rhs(x + 0.5 * h * k1, t + 0.5 * h, dq_at[1], dq_at[4], nf)
-    k3, _, _ = rhs(x + 0.5 * h * k2, t + 0.5 * h, dq_at[1], dq_at[4], nf)
-    k4, _, _ = rhs(x + h * k3, t + h, dq_at[2], dq_at[5], nf)
+    zero = ca.SX.zeros(pn)
+    k1, tau1, s1, sw1 = rhs(x, t, dq_at[0], dq_at[3], nf, zero)
+    k2, _, _, _ = rhs_held(x + 0.5 * h * k1, t + 0.5 * h, dq_at[1], dq_at[4], nf, sw1)
+    k3, _, _, _ = rhs_held(x + 0.5 * h * k2, t + 0.5 * h, dq_at[1], dq_at[4], nf, sw1)
+    k4, _, _, _ = rhs_held(x + h * k3, t + h, dq_at[2], dq_at[5], nf, sw1)
     x_next = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
     ddq1 = ca.vertcat(*[k1[_STATE * i + n : _STATE * i + 2 * n] for i in range(p)])
     gx = ca.SX.sym("x", _STATE * p)
@@ -353,12 +371,13 @@ def _compile(plan: _Plan, backend: str) -> _Compiled:
     gq = ca.SX.sym("Dq", pn)
     gdq = ca.SX.sym("Ddq", pn)
     gnf = ca.SX.sym("nf", 2 * pn)
-    g_xdot, g_tau, g_s = rhs(gx, gt, gq, gdq, gnf)
+    g_xdot, g_tau, g_s, _ = rhs(gx, gt, gq, gdq, gnf, ca.SX.zeros(pn))
     g_ddq = ca.vertcat(*[g_xdot[_STATE * i + n : _STATE * i + 2 * n] for i in range(p)])
-    opts = _jit_options() if backend == "jit" else {}
+    # The grid evaluation runs once per chunk: the virtual machine is fast enough, and it gives
+    # the same bits as compiled code, so only the chunks are JIT-compiled.
     try:
         step = ca.Function("rk4_step", [x, t, D, nf], ca.cse([x_next, tau1, s1, ddq1]))
-        grid = ca.Function("grid_eval", [gx, gt, gq, gdq, gnf], ca.cse([g_ddq, g_tau, g_s]), opts)
+        grid = ca.Function("grid_eval", [gx, gt, gq, gdq, gnf], ca.cse([g_ddq, g_tau, g_s]))
     except RuntimeError as exc:
         raise ComputationError(f"CasADi could not build the {backend} integrator: {exc}") from exc
     comp = _Compiled(step, grid, backend, 0.0, {})
@@ -686,7 +705,7 @@ def _run_numpy(
             yv = 0.5 * (V[m] + V[m + 1]) + (h / 8.0) * (A[m] - A[m + 1])
         return yq * f[m, :, 0], yv * f[m, :, 1]
 
-    def rhs(x: np.ndarray, t: float, dq_del: np.ndarray, dv_del: np.ndarray, nf: np.ndarray):
+    def rhs(x: np.ndarray, t: float, dq_del: np.ndarray, dv_del: np.ndarray, nf: np.ndarray, held=None):
         qd, dqd, ddqd = amp * np.sin(om * t), amp * om * np.cos(om * t), -amp * om * om * np.sin(om * t)
         qdd, dqdd = amp * np.sin(om * (t - plan.delay)), amp * om * np.cos(om * (t - plan.delay))
         qm, vm = x[:, 0] * nf[:, 0], x[:, 1] * nf[:, 1]
@@ -695,6 +714,7 @@ def _run_numpy(
         xdot = np.empty_like(x)
         tau_all = np.empty((p, n))
         s_all = np.empty((p, n))
+        sw_all = np.zeros((p, n))
         for i in range(p):
             xi = np.zeros(n)
             dxi = np.zeros(n)
@@ -717,11 +737,13 @@ def _run_numpy(
             base = ddqd - dxi - lam * (deta + xi)
             dsig = np.zeros(n)
             if plan.kind == "sosmc":
-                v = -Qg * sgn(lz @ np.concatenate([s, sig]))
+                sw_all[i] = sgn(lz @ np.concatenate([s, sig]))
+                v = -Qg * (held[i] if held is not None else sw_all[i])
                 dsig = -mu * mu * s - 2.0 * mu * sig + v
                 u = base + sig
             elif plan.kind == "smc":
-                u = base - Kg * sgn(s)
+                sw_all[i] = sgn(s)
+                u = base - Kg * (held[i] if held is not None else sw_all[i])
             if plan.kind == "passive":
                 tau = np.zeros(n)
             else:
@@ -734,7 +756,7 @@ def _run_numpy(
             acc = np.linalg.solve(np.asarray(Mp(qi), float), rhs_v)
             xdot[i] = (vi, acc, xi, dsig)
             tau_all[i], s_all[i] = tau, s
-        return xdot, tau_all, s_all
+        return xdot, tau_all, s_all, sw_all
 
     start = time.perf_counter()
     report_every = max(1, steps // 100)
@@ -743,18 +765,19 @@ def _run_numpy(
         x = X[k]
         Q[k], V[k] = x[:, 0], x[:, 1]
         nf = f[k]
-        k1, TAU[k], S[k] = rhs(x, t, *delayed(k, 0.0), nf)
+        k1, TAU[k], S[k], sw = rhs(x, t, *delayed(k, 0.0), nf)
+        hold = sw if plan.switching == "sign" else None
         A[k] = k1[:, 1]
-        k2, _, _ = rhs(x + 0.5 * h * k1, t + 0.5 * h, *delayed(k, 0.5), nf)
-        k3, _, _ = rhs(x + 0.5 * h * k2, t + 0.5 * h, *delayed(k, 0.5), nf)
-        k4, _, _ = rhs(x + h * k3, t + h, *delayed(k, 1.0), nf)
+        k2, _, _, _ = rhs(x + 0.5 * h * k1, t + 0.5 * h, *delayed(k, 0.5), nf, hold)
+        k3, _, _, _ = rhs(x + 0.5 * h * k2, t + 0.5 * h, *delayed(k, 0.5), nf, hold)
+        k4, _, _, _ = rhs(x + h * k3, t + h, *delayed(k, 1.0), nf, hold)
         X[k + 1] = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         if not np.all(np.isfinite(X[k + 1])):
             raise ComputationError(f"simulation diverged (non-finite state) at t = {(k + 1) * h:g} s")
         if progress is not None and (k + 1) % report_every == 0:
             progress((k + 1) / steps)
     Q[steps], V[steps] = X[steps, :, 0], X[steps, :, 1]
-    xd, TAU[steps], S[steps] = rhs(X[steps], steps * h, *delayed(steps, 0.0), f[steps])
+    xd, TAU[steps], S[steps], _ = rhs(X[steps], steps * h, *delayed(steps, 0.0), f[steps])
     A[steps] = xd[:, 1]
     wall = time.perf_counter() - start
     hist = _History(plan, steps, q0, v0, factors)

@@ -1,0 +1,239 @@
+"""Tests of the network simulator: backends against each other, RK4 order, and invariants of the maths."""
+
+from __future__ import annotations
+
+import itertools
+import json
+
+import numpy as np
+import pytest
+
+from stability.closed_loop import sliding_subsystem
+from stability.config import load_config
+from stability.exceptions import ConfigError
+from stability.metrics import compute_metrics
+from stability.model import derive_model
+from stability.simulate import (
+    chattering_study,
+    max_stable_step,
+    noise_study,
+    predicted_common_offset,
+    simulate,
+    simulate_batch,
+    sync_study,
+)
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return load_config()
+
+
+def _two_robots(cfg, **sections):
+    net = {"robots": 2, "graph": "complete"}
+    net.update(sections.pop("network", {}))
+    return cfg.with_overrides(network=net, **sections)
+
+
+# ---------------------------------------------------------------- backends agree ----------
+
+
+def test_jit_and_vm_agree_bit_for_bit(paper):
+    for noise in (0.0, 0.1):
+        jit = simulate(paper, duration=0.5, noise=noise, seed=3, backend="jit")
+        vm = simulate(paper, duration=0.5, noise=noise, seed=3, backend="vm")
+        assert (jit.backend, vm.backend) == ("jit", "vm")
+        for name in ("q", "dq", "z", "sigma", "s", "tau"):
+            assert np.array_equal(getattr(jit, name), getattr(vm, name)), name
+
+
+@pytest.mark.parametrize(
+    ("protocol", "controller", "switching", "noise"),
+    [("paper", "sosmc", "sign", 0.0), ("compensated", "smc", "tanh", 0.1), ("symmetric", "sosmc", "tanh", 0.2)],
+)
+def test_casadi_matches_numpy_reference(paper, protocol, controller, switching, noise):
+    cfg = paper.with_overrides(controller={"switching": switching, "boundary": 0.05, "mass_scale": [1.2, 0.9, 1.1]})
+    kw = {"protocol": protocol, "controller": controller, "noise": noise, "seed": 7, "duration": 0.45}
+    ca_run = simulate(cfg, backend="vm", **kw)
+    np_run = simulate(cfg, backend="numpy", **kw)
+    # Same equations, same RK4, same Hermite interpolation, same noise: only the order of
+    # floating-point operations differs (sympy/NumPy vs CasADi SX), so differences are
+    # round-off amplified over 450 steps; 1e-9 is the brief's bound.
+    for name in ("q", "dq", "z", "sigma"):
+        np.testing.assert_allclose(getattr(ca_run, name), getattr(np_run, name), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(ca_run.tau, np_run.tau, rtol=0, atol=1e-9 * max(1.0, np.abs(np_run.tau).max()))
+
+
+def test_zero_delay_runs_and_matches_numpy(paper):
+    cfg = paper.with_overrides(coupling={"tau": 0.0}, controller={"switching": "tanh", "boundary": 0.05})
+    a = simulate(cfg, duration=0.3, backend="vm")
+    b = simulate(cfg, duration=0.3, backend="numpy")
+    np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-9)  # round-off only, as above
+
+
+def test_batch_equals_single_runs(paper):
+    cfg = _two_robots(paper)
+    batch = simulate_batch(cfg, [0, 5], noise=0.1, duration=0.4, threads=2, backend="vm")
+    for seed, run in zip((0, 5), batch, strict=True):
+        single = simulate(cfg, noise=0.1, seed=seed, duration=0.4, backend="vm")
+        assert np.array_equal(run.q, single.q) and np.array_equal(run.tau, single.tau)
+    assert not np.array_equal(batch[0].q, batch[1].q)  # the seeds do change the run
+
+
+# ---------------------------------------------------------------- RK4 order ---------------
+
+
+def test_rk4_fourth_order_on_smooth_case(paper):
+    """Halving the step shrinks the error ~16x (tanh switching, no noise, delayed coupling active)."""
+    cfg = paper.with_overrides(controller={"switching": "tanh", "boundary": 0.5})
+    finals = []
+    for h in (0.01, 0.005, 0.0025):
+        r = simulate(cfg.with_overrides(simulation={"step": h}), duration=1.0, backend="vm")
+        finals.append(np.concatenate([r.q[-1].ravel(), r.dq[-1].ravel(), r.z[-1].ravel(), r.sigma[-1].ravel()]))
+    e1 = np.max(np.abs(finals[0] - finals[1]))
+    e2 = np.max(np.abs(finals[1] - finals[2]))
+    # Richardson: e1/e2 = 2^4 for an order-4 scheme; linear interpolation of the delayed values
+    # would give 4. The band allows the next error term at these coarse steps.
+    assert 12.0 < e1 / e2 < 20.0, (e1, e2)
+
+
+def test_step_too_large_for_gains_is_refused(paper):
+    cfg = paper.with_overrides(controller={"switching": "tanh", "boundary": 1e-4})
+    h_max, rho = max_stable_step(cfg)
+    assert h_max < cfg.simulation.step and rho * h_max == pytest.approx(2.5)
+    with pytest.raises(ConfigError, match=r"simulation\.step"):
+        simulate(cfg, duration=0.2)
+
+
+def test_bad_overrides_are_refused(paper):
+    with pytest.raises(ConfigError, match="protocol"):
+        simulate(paper, protocol="gossip", duration=0.2)
+    with pytest.raises(ConfigError, match="backend"):
+        simulate(paper, backend="gpu", duration=0.2)
+    with pytest.raises(ConfigError, match="duration"):
+        simulate(paper, duration=0.0005)
+
+
+# ---------------------------------------------------------------- invariants (true sign) --
+
+
+def test_sosmc_sliding_lyapunov_decay_with_sign(paper):
+    """Exact model: Z = (s, sigma) obeys the sliding subsystem, so V = Z'LzZ decreases to ~0."""
+    cfg = _two_robots(paper)
+    r = simulate(cfg, duration=4.0, backend="vm")
+    Lz = sliding_subsystem(cfg.controller.mu).Lz
+    Z = np.concatenate([r.s, r.sigma], axis=2)  # (K+1, p, 2n)
+    V = np.einsum("kpi,ij,kpj->kp", Z, Lz, Z)
+    assert np.all(V[0] > 1e-2)
+    # dV/dt <= -|Z|^2 - 2Q|Gamma'LzZ|_1 in continuous time; discrete sign() chatters at O(Q h),
+    # so V may rise by a round-off-sized amount between steps, never above its start.
+    assert np.all(V <= V[0] * (1 + 1e-9))
+    # V' <= -|Z|^2 <= -V / lmax(Lz): exponential decay at least at rate 1/lmax(Lz).
+    decay = np.exp(-r.t / np.linalg.eigvalsh(Lz)[-1])[:, None]
+    assert np.all(V <= V[0] * decay * (1 + 1e-6) + 1e-12)
+    assert np.all(V[-1] < 1e-3 * V[0])
+    bound = np.sqrt(V[0] / np.linalg.eigvalsh(Lz)[0])
+    assert np.all(np.linalg.norm(r.s, axis=2) <= bound * (1 + 1e-9))
+    # s-dot = sigma exactly: s(t) - s(0) = integral of sigma (trapezoid error O(h^2 * sigma''),
+    # sigma'' jumps with sign(), hence 1e-3 of the scale of s).
+    integral = np.concatenate([np.zeros((1, 2, 3)), np.cumsum(0.5 * (r.sigma[1:] + r.sigma[:-1]) * r.step, axis=0)])
+    np.testing.assert_allclose(r.s - r.s[0], integral, rtol=0, atol=1e-3 * np.abs(r.s).max())
+
+
+def test_passive_plant_conserves_energy_without_gravity(paper):
+    cfg = _two_robots(paper, robot={"gravity": 0.0})
+    v0 = [1.0, -0.5, 2.0]
+    r = simulate(cfg, controller="passive", duration=1.0, initial_velocity=v0, backend="vm")
+    assert np.all(r.tau == 0.0)
+    M = derive_model(cfg.robot).casadi.M
+    E = np.array([[0.5 * r.dq[k, i] @ np.array(M(r.q[k, i])) @ r.dq[k, i] for i in range(2)] for k in range(0, r.t.size, 50)])
+    assert np.max(np.abs(r.dq[-1] - r.dq[0])) > 0.1  # the motion is genuinely coupled, not trivial
+    # RK4 energy error ~ C h^4 per unit time: 1e-9 relative at h = 1 ms (measured ~1e-12).
+    np.testing.assert_allclose(E, np.broadcast_to(E[0], E.shape), rtol=1e-9)
+
+
+def test_symmetric_protocol_keeps_common_mode_of_z_zero_and_synchronises(paper):
+    for noise in (0.0, 0.1):
+        r = simulate(paper, protocol="symmetric", duration=3.0, noise=noise, seed=1, backend="vm")
+        # sum_i xi_i = sum_ij a_ij (x_i - x_j) = 0 for symmetric weights, term by term: round-off only.
+        assert np.max(np.abs(r.z.sum(axis=1))) < 1e-12
+        dev = r.q - r.q.mean(axis=1, keepdims=True)
+        sync = np.sqrt(np.mean(np.sum(dev**2, axis=2), axis=1))
+        blocks = [sync[(r.t >= a) & (r.t < a + 1.0)].mean() for a in (0.0, 1.0, 2.0)]
+        if noise == 0.0:  # consensus error decreasing (exponentially, slowly: ~0.2 per 3 s here)
+            assert blocks[0] > blocks[1] > blocks[2] and blocks[2] < 0.4 * blocks[0]
+        # with 10 % noise the error stalls at a noise floor (~0.05 rad), so only the invariant above
+
+
+@pytest.mark.parametrize("protocol", ["paper", "compensated", "symmetric"])
+def test_common_mode_offset_matches_exact_prediction(paper, protocol):
+    """The paper/compensated laws have a root at s = 0: mean tracking error -> non-zero offset."""
+    cfg = paper.with_overrides(simulation={"window": 4.0})  # 4 s = whole periods of every joint
+    r = simulate(cfg, protocol=protocol, duration=20.0, backend="vm")
+    pred = predicted_common_offset(cfg, protocol)
+    assert pred["regular"]
+    # The slowest mode is the sliding line Gamma'LzZ = 0 of joint 3 (s decays at rate
+    # Lz_ss/Lz_sigsig ~ 0.38/s), ~3e-4 rad left at t = 16 s; the grid mean over the window counts both end points, a
+    # bias of ~amplitude/4000: 1e-3 rad is well above both, far below the offsets (>= 0.07 rad).
+    np.testing.assert_allclose(r.metrics.mean_tracking, pred["offset"], rtol=0, atol=1e-3)
+    if protocol == "symmetric":
+        assert np.max(r.metrics.tracking_max) < 1e-4
+    else:
+        assert np.min(np.abs(pred["offset"])) > 0.05  # eta -> 0 fails for these protocols
+
+
+# ---------------------------------------------------------------- metrics, I/O, studies ---
+
+
+def test_metrics_on_known_signals():
+    class Run:
+        pass
+
+    run = Run()
+    run.t = np.arange(0, 2.0 + 1e-12, 1e-3)
+    run.qd = np.zeros((run.t.size, 3))
+    c, f_low, f_high = 0.01, 1.0, 50.0
+    run.q = np.zeros((run.t.size, 2, 3))
+    run.q[:, 0, 0] = c * np.sin(2 * np.pi * f_low * run.t)
+    run.q[:, 1, 0] = -run.q[:, 0, 0]
+    run.tau = np.zeros_like(run.q)
+    run.tau[:, 0, 0] = np.sin(2 * np.pi * f_low * run.t)
+    run.tau[:, 0, 1] = np.sin(2 * np.pi * f_high * run.t)
+    m = compute_metrics(run, 1.0)
+    # whole periods in the 1 s window: RMS of a sine c/sqrt(2), within one-sample bias (1e-3)
+    np.testing.assert_allclose(m.tracking_rms[0, 0], c / np.sqrt(2), rtol=2e-3)
+    np.testing.assert_allclose(m.sync_rms[0], c / np.sqrt(2), rtol=2e-3)
+    np.testing.assert_allclose(m.tracking_max[0, 0], c, rtol=1e-5)
+    # total variation per second of A sin(2 pi f t) is 4 A f
+    np.testing.assert_allclose(m.chattering_tv[0, :2], [4 * f_low, 4 * f_high], rtol=2e-3)
+    np.testing.assert_allclose(m.chattering_hf[0, :2], [0.0, 1.0], atol=1e-3)
+    json.dumps(m.to_dict())
+
+
+def test_save_npz_and_progress(paper, tmp_path):
+    seen = []
+    r = simulate(_two_robots(paper), duration=0.5, backend="vm", progress=seen.append)
+    assert seen[-1] == 1.0 and all(a < b for a, b in itertools.pairwise(seen))
+    path = r.save_npz(tmp_path / "run.npz")
+    data = np.load(path)
+    assert np.array_equal(data["q"], r.q) and data["tau"].shape == (501, 2, 3)
+    meta = json.loads(str(data["meta"]))
+    assert meta["backend"] == "vm" and meta["metrics"]["window"] == r.metrics.window
+
+
+def test_chattering_study_smc_chatters_more(paper):
+    out = chattering_study(_two_robots(paper), duration=1.0, backend="vm")
+    # Classical SMC switches M*K sign(s) each step once sliding; the SOSMC integrates the switch.
+    assert out["tv_ratio"] > 5.0
+    assert out["hf_smc"] > out["hf_sosmc"]
+
+
+def test_noise_and_sync_studies_return_computed_data(paper):
+    cfg = _two_robots(paper)
+    out = noise_study(cfg, levels=(0.0, 0.2), duration=1.0, backend="vm")
+    assert out["levels"] == [0.0, 0.2] and len(out["series"]["t"]) == len(out["series"]["0.2"])
+    direct = simulate(cfg, noise=0.2, duration=1.0, backend="vm").metrics.to_dict()
+    assert out["metrics"][1] == direct and out["metrics"][0] != direct
+    sync = sync_study(cfg, protocols=("symmetric",), duration=1.0, backend="vm")["symmetric"]
+    assert sync["max_abs_sum_z"] < 1e-12 and sync["predicted"]["offset"] == [0.0, 0.0, 0.0]
+    assert sync["sync_error"][-1] < sync["sync_error"][0]
