@@ -323,6 +323,30 @@ def _jit_options() -> dict[str, Any]:
     }
 
 
+class _Buffered:
+    """Evaluate a CasADi Function on preallocated NumPy buffers (no DM conversion per call)."""
+
+    def __init__(self, fn: ca.Function) -> None:
+        self.fn = fn
+        self.buf, self.run = fn.buffer()
+        self.ins = [np.zeros(fn.nnz_in(k)) for k in range(fn.n_in())]
+        self.outs = [np.zeros(fn.nnz_out(k)) for k in range(fn.n_out())]
+        for k, a in enumerate(self.ins):
+            self.buf.set_arg(k, memoryview(a))
+        for k, a in enumerate(self.outs):
+            self.buf.set_res(k, memoryview(a))
+        self.in_views = [a.reshape(fn.size_in(k), order="F") for k, a in enumerate(self.ins)]
+        self.out_views = [a.reshape(fn.size_out(k), order="F") for k, a in enumerate(self.outs)]
+
+    def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
+        for view, a in zip(self.in_views, args, strict=True):
+            view[...] = a
+        self.run()
+        if self.buf.ret() != 0:
+            raise ComputationError(f"CasADi evaluation of {self.fn.name()} failed (return code {self.buf.ret()})")
+        return self.out_views
+
+
 @dataclass(frozen=True)
 class _Compiled:
     """The RK4 step (SX) and its chunks; with ``backend == "jit"`` every chunk is compiled C."""
@@ -332,6 +356,15 @@ class _Compiled:
     backend: str
     compile_time: float
     chunks: dict[int, ca.Function]
+    calls: dict[tuple[int, int, int], _Buffered]
+
+    def buffered(self, length: int, batch: int, threads: int) -> _Buffered:
+        """The chunk of ``length`` steps (mapped over ``batch`` runs) bound to NumPy buffers."""
+        key = (length, batch, threads)
+        if key not in self.calls:
+            fn = self.chunk(length)
+            self.calls[key] = _Buffered(fn if batch == 1 else fn.map(batch, "thread", threads))
+        return self.calls[key]
 
     def chunk(self, length: int) -> ca.Function:
         """``mapaccum`` of the step over ``length`` steps (compiled once per length for JIT)."""
@@ -380,7 +413,7 @@ def _compile(plan: _Plan, backend: str) -> _Compiled:
         grid = ca.Function("grid_eval", [gx, gt, gq, gdq, gnf], ca.cse([g_ddq, g_tau, g_s]))
     except RuntimeError as exc:
         raise ComputationError(f"CasADi could not build the {backend} integrator: {exc}") from exc
-    comp = _Compiled(step, grid, backend, 0.0, {})
+    comp = _Compiled(step, grid, backend, 0.0, {}, {})
     comp.chunk(plan.chunk)  # compile the common chunk length now, so failures surface here
     return dataclasses.replace(comp, compile_time=time.perf_counter() - start)
 
@@ -596,7 +629,7 @@ def _run_casadi(
     times = np.arange(steps + 1) * h
     L_max = plan.chunk
     start = time.perf_counter()
-    grid = comp.grid if B == 1 else comp.grid.map(B, "thread", threads)
+    grid = _Buffered(comp.grid if B == 1 else comp.grid.map(B, "thread", threads))
 
     def grid_eval(k: int) -> None:
         d = hist.delayed_start(k)  # (B, 2, p, n)
@@ -608,9 +641,9 @@ def _run_casadi(
             d[:, 1].reshape(B, -1).T,
             nf,
         )
-        hist.ddq[k] = np.asarray(ddq).T.reshape(B, p, _N)
-        hist.tau[k] = np.asarray(tau).T.reshape(B, p, _N)
-        hist.s[k] = np.asarray(s).T.reshape(B, p, _N)
+        hist.ddq[k] = ddq.T.reshape(B, p, _N)
+        hist.tau[k] = tau.T.reshape(B, p, _N)
+        hist.s[k] = s.T.reshape(B, p, _N)
 
     k0 = 0
     while k0 < steps:
@@ -620,15 +653,12 @@ def _run_casadi(
         D_cols = D.reshape(B, L, -1).transpose(2, 0, 1).reshape(-1, B * L)
         nf_cols = factors[:, k0 : k0 + L].reshape(B, L, -1).transpose(2, 0, 1).reshape(-1, B * L)
         t_cols = np.tile(times[k0 : k0 + L], B)[None, :]
-        chunk = comp.chunk(L)
-        if B > 1:
-            chunk = chunk.map(B, "thread", threads)
-        X, TAU, S, DDQ = chunk(_state_matrix(hist, k0), t_cols, D_cols, nf_cols)
-        X = np.asarray(X).reshape(-1, B, L).transpose(2, 1, 0).reshape(L, B, p, 4, _N)
+        X, TAU, S, DDQ = comp.buffered(L, B, threads)(_state_matrix(hist, k0), t_cols, D_cols, nf_cols)
+        X = X.reshape(-1, B, L).transpose(2, 1, 0).reshape(L, B, p, 4, _N)
         sl = slice(k0 + 1, k0 + L + 1)
         hist.q[sl], hist.dq[sl], hist.z[sl], hist.sigma[sl] = (X[:, :, :, c] for c in range(4))
         for arr, out in ((hist.tau, TAU), (hist.s, S), (hist.ddq, DDQ)):
-            vals = np.asarray(out).reshape(-1, B, L).transpose(2, 1, 0).reshape(L, B, p, _N)
+            vals = out.reshape(-1, B, L).transpose(2, 1, 0).reshape(L, B, p, _N)
             if arr is hist.ddq:
                 arr[k0 + 1 : k0 + L] = vals[1:]  # keep the pre-chunk ddq[k0] the chunk was fed
             else:
