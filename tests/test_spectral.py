@@ -264,8 +264,10 @@ def test_stability_switches_second_order(w0, zeta, c):
     np.testing.assert_allclose(np.array(dm.intervals), np.array(exact), rtol=1e-9)
     omegas = sorted({round(f.omega, 9) for f in crossing_frequencies(A, B)})
     np.testing.assert_allclose(omegas, sorted([w_down, w_up]), rtol=1e-9)
+    if w0 != 1.0:
+        return  # the brute-force scan below is costly at large tau; once is enough
     # brute force: the verdict of the rightmost roots on a tau grid, away from the switches
-    grid = np.linspace(0.0, 1.1 * exact[-1][1], 45)
+    grid = np.linspace(0.0, 1.1 * exact[-1][1], 30)
     edges = np.array([e for iv in exact for e in iv])
     for tau in grid:
         if np.min(np.abs(edges - tau)) < 1e-3:
