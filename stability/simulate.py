@@ -645,20 +645,24 @@ def _run_casadi(
         hist.tau[k] = tau.T.reshape(B, p, _N)
         hist.s[k] = s.T.reshape(B, p, _N)
 
+    # Every chunk runs the full length L_max (one compiled function per plan); a last, shorter
+    # stretch simply discards the surplus steps, which only read history that is already known.
+    f_ext = np.concatenate([factors, np.ones((B, L_max, *factors.shape[2:]))], axis=1)
+    call = comp.buffered(L_max, B, threads)
     k0 = 0
     while k0 < steps:
         L = min(L_max, steps - k0)
         grid_eval(k0)
-        D = hist.delayed(k0, L)  # (B, L, 6, p, n)
-        D_cols = D.reshape(B, L, -1).transpose(2, 0, 1).reshape(-1, B * L)
-        nf_cols = factors[:, k0 : k0 + L].reshape(B, L, -1).transpose(2, 0, 1).reshape(-1, B * L)
-        t_cols = np.tile(times[k0 : k0 + L], B)[None, :]
-        X, TAU, S, DDQ = comp.buffered(L, B, threads)(_state_matrix(hist, k0), t_cols, D_cols, nf_cols)
-        X = X.reshape(-1, B, L).transpose(2, 1, 0).reshape(L, B, p, 4, _N)
+        D = hist.delayed(k0, L_max)  # (B, L_max, 6, p, n)
+        D_cols = D.reshape(B, L_max, -1).transpose(2, 0, 1).reshape(-1, B * L_max)
+        nf_cols = f_ext[:, k0 : k0 + L_max].reshape(B, L_max, -1).transpose(2, 0, 1).reshape(-1, B * L_max)
+        t_cols = np.tile(np.arange(k0, k0 + L_max) * h, B)[None, :]
+        X, TAU, S, DDQ = call(_state_matrix(hist, k0), t_cols, D_cols, nf_cols)
+        X = X.reshape(-1, B, L_max).transpose(2, 1, 0)[:L].reshape(L, B, p, 4, _N)
         sl = slice(k0 + 1, k0 + L + 1)
         hist.q[sl], hist.dq[sl], hist.z[sl], hist.sigma[sl] = (X[:, :, :, c] for c in range(4))
         for arr, out in ((hist.tau, TAU), (hist.s, S), (hist.ddq, DDQ)):
-            vals = out.reshape(-1, B, L).transpose(2, 1, 0).reshape(L, B, p, _N)
+            vals = out.reshape(-1, B, L_max).transpose(2, 1, 0)[:L].reshape(L, B, p, _N)
             if arr is hist.ddq:
                 arr[k0 + 1 : k0 + L] = vals[1:]  # keep the pre-chunk ddq[k0] the chunk was fed
             else:

@@ -39,9 +39,10 @@ def _two_robots(cfg, **sections):
 
 
 def test_jit_and_vm_agree_bit_for_bit(paper):
-    for noise in (0.0, 0.1):
-        jit = simulate(paper, duration=0.5, noise=noise, seed=3, backend="jit")
-        vm = simulate(paper, duration=0.5, noise=noise, seed=3, backend="vm")
+    # the paper network without noise, and a smaller one with noise (JIT compiles cost seconds)
+    for cfg, noise in ((paper, 0.0), (_two_robots(paper), 0.1)):
+        jit = simulate(cfg, duration=0.5, noise=noise, seed=3, backend="jit")
+        vm = simulate(cfg, duration=0.5, noise=noise, seed=3, backend="vm")
         assert (jit.backend, vm.backend) == ("jit", "vm")
         for name in ("q", "dq", "z", "sigma", "s", "tau"):
             assert np.array_equal(getattr(jit, name), getattr(vm, name)), name
