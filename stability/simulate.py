@@ -324,7 +324,11 @@ def _jit_options() -> dict[str, Any]:
 
 
 class _Buffered:
-    """Evaluate a CasADi Function on preallocated NumPy buffers (no DM conversion per call)."""
+    """Evaluate a CasADi Function on preallocated NumPy buffers (no DM conversion per call).
+
+    ``c_in[k]`` / ``c_out[k]`` view input / output ``k`` of shape (r, c) as a C-ordered (c, r)
+    array (the nonzeros are stored column-major): fill the inputs, call :meth:`evaluate`.
+    """
 
     def __init__(self, fn: ca.Function) -> None:
         self.fn = fn
@@ -335,16 +339,14 @@ class _Buffered:
             self.buf.set_arg(k, memoryview(a))
         for k, a in enumerate(self.outs):
             self.buf.set_res(k, memoryview(a))
-        self.in_views = [a.reshape(fn.size_in(k), order="F") for k, a in enumerate(self.ins)]
-        self.out_views = [a.reshape(fn.size_out(k), order="F") for k, a in enumerate(self.outs)]
+        self.c_in = [a.reshape(fn.size_in(k)[::-1]) for k, a in enumerate(self.ins)]
+        self.c_out = [a.reshape(fn.size_out(k)[::-1]) for k, a in enumerate(self.outs)]
 
-    def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
-        for view, a in zip(self.in_views, args, strict=True):
-            view[...] = a
+    def evaluate(self) -> list[np.ndarray]:
         self.run()
         if self.buf.ret() != 0:
             raise ComputationError(f"CasADi evaluation of {self.fn.name()} failed (return code {self.buf.ret()})")
-        return self.out_views
+        return self.c_out
 
 
 @dataclass(frozen=True)
@@ -364,6 +366,13 @@ class _Compiled:
         if key not in self.calls:
             fn = self.chunk(length)
             self.calls[key] = _Buffered(fn if batch == 1 else fn.map(batch, "thread", threads))
+        return self.calls[key]
+
+    def buffered_grid(self, batch: int, threads: int) -> _Buffered:
+        """The grid evaluation (mapped over ``batch`` runs) bound to NumPy buffers."""
+        key = (0, batch, threads)
+        if key not in self.calls:
+            self.calls[key] = _Buffered(self.grid if batch == 1 else self.grid.map(batch, "thread", threads))
         return self.calls[key]
 
     def chunk(self, length: int) -> ca.Function:
@@ -558,39 +567,40 @@ def _desired(plan: _Plan, t: np.ndarray) -> np.ndarray:
 
 
 class _History:
-    """Grid arrays of a batch: q, dq, ddq (B runs), plus noise factors, for delayed look-ups."""
+    """Grid arrays of a batch of B runs, shaped (B, steps+1, p, n), plus noise factors."""
 
     def __init__(self, plan: _Plan, steps: int, q0: np.ndarray, v0: np.ndarray, factors: np.ndarray) -> None:
         B = factors.shape[0]
         self.plan = plan
-        self.q = np.empty((steps + 1, B, plan.p, _N))
-        self.dq = np.empty_like(self.q)
-        self.ddq = np.empty_like(self.q)
-        self.tau = np.empty_like(self.q)
-        self.s = np.empty_like(self.q)
-        self.z = np.empty_like(self.q)
-        self.sigma = np.empty_like(self.q)
-        self.q[0], self.dq[0] = q0, v0
-        self.z[0] = 0.0
-        self.sigma[0] = 0.0
+        shape = (B, steps + 1, plan.p, _N)
+        self.q = np.empty(shape)
+        self.dq = np.empty(shape)
+        self.ddq = np.empty(shape)
+        self.tau = np.empty(shape)
+        self.s = np.empty(shape)
+        self.z = np.empty(shape)
+        self.sigma = np.empty(shape)
+        self.q[:, 0], self.dq[:, 0] = q0, v0
+        self.z[:, 0] = 0.0
+        self.sigma[:, 0] = 0.0
         self.q0 = q0
         self.f = factors  # (B, steps+1, p, 2, n)
 
     def delayed(self, k0: int, L: int) -> np.ndarray:
         """Measured delayed inputs of steps ``k0..k0+L-1``: shape (B, L, 6, p, n)."""
         N, h = self.plan.N, self.plan.h
+        B = self.f.shape[0]
         if N == 0:  # no delay: the integrator reads its own current state, these are unused
-            return np.zeros((self.f.shape[0], L, 6, self.plan.p, _N))
+            return np.zeros((B, L, 6, self.plan.p, _N))
         m = np.arange(k0 - N, k0 - N + L)
         valid = (m >= 0)[None, :, None, None]
         mc = np.clip(m, 0, None)
-        q0 = self.q0[None, None]
-        qs = np.where(valid, self.q[mc].swapaxes(0, 1), q0)
-        qe = np.where(valid, self.q[mc + 1].swapaxes(0, 1), q0)
-        vs = np.where(valid, self.dq[mc].swapaxes(0, 1), 0.0)
-        ve = np.where(valid, self.dq[mc + 1].swapaxes(0, 1), 0.0)
-        as_ = np.where(valid, self.ddq[mc].swapaxes(0, 1), 0.0)
-        ae = np.where(valid, self.ddq[mc + 1].swapaxes(0, 1), 0.0)
+        qs = np.where(valid, self.q[:, mc], self.q0)
+        qe = np.where(valid, self.q[:, mc + 1], self.q0)
+        vs = np.where(valid, self.dq[:, mc], 0.0)
+        ve = np.where(valid, self.dq[:, mc + 1], 0.0)
+        as_ = np.where(valid, self.ddq[:, mc], 0.0)
+        ae = np.where(valid, self.ddq[:, mc + 1], 0.0)
         qm = 0.5 * (qs + qe) + (h / 8.0) * (vs - ve)
         vm = 0.5 * (vs + ve) + (h / 8.0) * (as_ - ae)
         fm = self.f[:, mc]  # (B, L, p, 2, n)
@@ -599,18 +609,17 @@ class _History:
         return np.stack([qs * fq, qm * fq, qe * fq, vs * fv, vm * fv, ve * fv], axis=2)
 
     def delayed_start(self, k: int) -> np.ndarray:
-        """Measured delayed (q, dq) at the start of step ``k`` (no end-point ddq needed)."""
+        """Measured delayed (q, dq) at the start of step ``k``: shape (B, 2, p, n)."""
         m = k - self.plan.N
+        B = self.f.shape[0]
         if m < 0:
-            B = self.f.shape[0]
             return np.stack([np.broadcast_to(self.q0, (B, *self.q0.shape)), np.zeros((B, *self.q0.shape))], axis=1)
-        return np.stack([self.q[m] * self.f[:, m, :, 0, :], self.dq[m] * self.f[:, m, :, 1, :]], axis=1)
+        return np.stack([self.q[:, m] * self.f[:, m, :, 0, :], self.dq[:, m] * self.f[:, m, :, 1, :]], axis=1)
 
-
-def _state_matrix(hist: _History, k: int) -> np.ndarray:
-    """Columns of the state vector (robot-major: q, dq, z, sigma) for each run at grid ``k``."""
-    st = np.stack([hist.q[k], hist.dq[k], hist.z[k], hist.sigma[k]], axis=2)  # (B, p, 4, n)
-    return st.reshape(st.shape[0], -1).T
+    def state(self, k: int) -> np.ndarray:
+        """State vectors (robot-major: q, dq, z, sigma) of every run at grid ``k``: (B, 12p)."""
+        st = np.stack([self.q[:, k], self.dq[:, k], self.z[:, k], self.sigma[:, k]], axis=2)  # (B, p, 4, n)
+        return st.reshape(st.shape[0], -1)
 
 
 def _run_casadi(
@@ -623,53 +632,53 @@ def _run_casadi(
     threads: int,
     progress: Callable[[float], None] | None,
 ) -> tuple[_History, float]:
+    """Integrate chunk by chunk. CasADi's column-major (rows, B*L) buffers are read and written
+    as C-ordered (B, L, rows) arrays, so no transposes are needed between chunks."""
     B = factors.shape[0]
     p, h = plan.p, plan.h
     hist = _History(plan, steps, q0, v0, factors)
-    times = np.arange(steps + 1) * h
     L_max = plan.chunk
     start = time.perf_counter()
-    grid = _Buffered(comp.grid if B == 1 else comp.grid.map(B, "thread", threads))
-
-    def grid_eval(k: int) -> None:
-        d = hist.delayed_start(k)  # (B, 2, p, n)
-        nf = factors[:, k].reshape(B, -1).T
-        ddq, tau, s = grid(
-            _state_matrix(hist, k),
-            np.full((1, B), times[k]),
-            d[:, 0].reshape(B, -1).T,
-            d[:, 1].reshape(B, -1).T,
-            nf,
-        )
-        hist.ddq[k] = ddq.T.reshape(B, p, _N)
-        hist.tau[k] = tau.T.reshape(B, p, _N)
-        hist.s[k] = s.T.reshape(B, p, _N)
-
+    grid = comp.buffered_grid(B, threads)
     # Every chunk runs the full length L_max (one compiled function per plan); a last, shorter
     # stretch simply discards the surplus steps, which only read history that is already known.
     f_ext = np.concatenate([factors, np.ones((B, L_max, *factors.shape[2:]))], axis=1)
     call = comp.buffered(L_max, B, threads)
+    gx, gt, gq, gdq, gnf = call_inputs = grid.c_in
+    x_in, t_in, d_in, nf_in = call.c_in
+    del call_inputs
+
+    def grid_eval(k: int) -> None:
+        d = hist.delayed_start(k)  # (B, 2, p, n)
+        gx[...] = hist.state(k)
+        gt[...] = k * h
+        gq[...] = d[:, 0].reshape(B, -1)
+        gdq[...] = d[:, 1].reshape(B, -1)
+        gnf[...] = factors[:, k].reshape(B, -1)
+        ddq, tau, s = grid.evaluate()
+        hist.ddq[:, k] = ddq.reshape(B, p, _N)
+        hist.tau[:, k] = tau.reshape(B, p, _N)
+        hist.s[:, k] = s.reshape(B, p, _N)
+
     k0 = 0
     while k0 < steps:
         L = min(L_max, steps - k0)
         grid_eval(k0)
-        D = hist.delayed(k0, L_max)  # (B, L_max, 6, p, n)
-        D_cols = D.reshape(B, L_max, -1).transpose(2, 0, 1).reshape(-1, B * L_max)
-        nf_cols = f_ext[:, k0 : k0 + L_max].reshape(B, L_max, -1).transpose(2, 0, 1).reshape(-1, B * L_max)
-        t_cols = np.tile(np.arange(k0, k0 + L_max) * h, B)[None, :]
-        X, TAU, S, DDQ = call(_state_matrix(hist, k0), t_cols, D_cols, nf_cols)
-        X = X.reshape(-1, B, L_max).transpose(2, 1, 0)[:L].reshape(L, B, p, 4, _N)
+        x_in[...] = hist.state(k0)
+        t_in[...] = np.tile(np.arange(k0, k0 + L_max) * h, B)[:, None]
+        d_in[...] = hist.delayed(k0, L_max).reshape(B * L_max, -1)
+        nf_in[...] = f_ext[:, k0 : k0 + L_max].reshape(B * L_max, -1)
+        X, TAU, S, DDQ = call.evaluate()
+        X = X.reshape(B, L_max, p, 4, _N)[:, :L]
         sl = slice(k0 + 1, k0 + L + 1)
-        hist.q[sl], hist.dq[sl], hist.z[sl], hist.sigma[sl] = (X[:, :, :, c] for c in range(4))
-        for arr, out in ((hist.tau, TAU), (hist.s, S), (hist.ddq, DDQ)):
-            vals = out.reshape(-1, B, L_max).transpose(2, 1, 0)[:L].reshape(L, B, p, _N)
-            if arr is hist.ddq:
-                arr[k0 + 1 : k0 + L] = vals[1:]  # keep the pre-chunk ddq[k0] the chunk was fed
-            else:
-                arr[k0 : k0 + L] = vals
-        if not np.all(np.isfinite(hist.q[sl])):
+        hist.q[:, sl], hist.dq[:, sl], hist.z[:, sl], hist.sigma[:, sl] = (X[:, :, :, c] for c in range(4))
+        hist.tau[:, k0 : k0 + L] = TAU.reshape(B, L_max, p, _N)[:, :L]
+        hist.s[:, k0 : k0 + L] = S.reshape(B, L_max, p, _N)[:, :L]
+        # keep the pre-chunk ddq[k0] the chunk was fed
+        hist.ddq[:, k0 + 1 : k0 + L] = DDQ.reshape(B, L_max, p, _N)[:, 1:L]
+        if not np.all(np.isfinite(hist.q[:, sl])):
             raise ComputationError(
-                f"simulation diverged (non-finite state) between t = {times[k0]:g} s and {times[k0 + L]:g} s"
+                f"simulation diverged (non-finite state) between t = {k0 * h:g} s and {(k0 + L) * h:g} s"
             )
         k0 += L
         if progress is not None:
@@ -815,9 +824,9 @@ def _run_numpy(
     A[steps] = xd[:, 1]
     wall = time.perf_counter() - start
     hist = _History(plan, steps, q0, v0, factors)
-    hist.q[:, 0], hist.dq[:, 0], hist.ddq[:, 0] = X[:, :, 0], X[:, :, 1], A
-    hist.z[:, 0], hist.sigma[:, 0] = X[:, :, 2], X[:, :, 3]
-    hist.tau[:, 0], hist.s[:, 0] = TAU, S
+    hist.q[0], hist.dq[0], hist.ddq[0] = X[:, :, 0], X[:, :, 1], A
+    hist.z[0], hist.sigma[0] = X[:, :, 2], X[:, :, 3]
+    hist.tau[0], hist.s[0] = TAU, S
     return hist, wall
 
 
@@ -873,12 +882,12 @@ def _results(
     for b, seed in enumerate(seeds):
         res = SimulationResult(
             t=t,
-            q=hist.q[:, b].copy(),
-            dq=hist.dq[:, b].copy(),
-            z=hist.z[:, b].copy(),
-            sigma=hist.sigma[:, b].copy(),
-            s=hist.s[:, b].copy(),
-            tau=hist.tau[:, b].copy(),
+            q=hist.q[b].copy(),
+            dq=hist.dq[b].copy(),
+            z=hist.z[b].copy(),
+            sigma=hist.sigma[b].copy(),
+            s=hist.s[b].copy(),
+            tau=hist.tau[b].copy(),
             qd=qd,
             protocol=plan.protocol,
             controller=plan.kind,
