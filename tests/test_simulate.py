@@ -238,3 +238,12 @@ def test_noise_and_sync_studies_return_computed_data(paper):
     sync = sync_study(cfg, protocols=("symmetric",), duration=1.0, backend="vm")["symmetric"]
     assert sync["max_abs_sum_z"] < 1e-12 and sync["predicted"]["offset"] == [0.0, 0.0, 0.0]
     assert sync["sync_error"][-1] < sync["sync_error"][0]
+
+
+def test_torque_saturation_is_applied_and_matches_numpy(paper):
+    cfg = _two_robots(paper, controller={"torque_limit": [1.0, 2.0, 0.5]})
+    a = simulate(cfg, duration=0.3, backend="vm")
+    b = simulate(cfg, duration=0.3, backend="numpy")
+    limit = np.array([1.0, 2.0, 0.5])
+    assert np.all(np.abs(a.tau) <= limit) and np.any(np.isclose(np.abs(a.tau), limit))  # active
+    np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-9)  # round-off only, as above
