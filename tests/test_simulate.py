@@ -247,3 +247,12 @@ def test_torque_saturation_is_applied_and_matches_numpy(paper):
     limit = np.array([1.0, 2.0, 0.5])
     assert np.all(np.abs(a.tau) <= limit) and np.any(np.isclose(np.abs(a.tau), limit))  # active
     np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-9)  # round-off only, as above
+
+
+def test_auto_backend_falls_back_to_vm_without_compiler(paper, monkeypatch):
+    import stability.simulate as sim
+
+    monkeypatch.setattr(sim, "_compiler_available", lambda: False)
+    assert simulate(_two_robots(paper), duration=0.2).backend == "vm"
+    with pytest.raises(ConfigError, match="compiler"):
+        simulate(_two_robots(paper), duration=0.2, backend="jit")
