@@ -28,7 +28,7 @@ from stability import lmi, spectral
 from stability.closed_loop import DelaySystem, NetworkLoop, network_loop, sliding_subsystem
 from stability.config import Config
 from stability.exceptions import ConfigError
-from stability.network import modal_systems
+from stability.network import Mode, modal_systems
 
 __all__ = [
     "CERTIFIED",
@@ -244,16 +244,26 @@ def _certify_sliding(cfg: Config) -> SlidingCertificate:
     return SlidingCertificate(verdict, reason, mats, margins, time.perf_counter() - start)
 
 
+_ROUTES = ("auto", "modes", "polytope", "monolithic")
+
+
 def _parts(loop: NetworkLoop, route: str) -> tuple[str, list[tuple[str, DelaySystem, int]]]:
-    if route not in ("auto", "modes", "monolithic"):
-        raise ConfigError(f"route: expected one of auto, modes, monolithic, found {route!r}")
+    route_used, parts, _ = _parts_and_modes(loop, route)
+    return route_used, parts
+
+
+def _parts_and_modes(loop: NetworkLoop, route: str) -> tuple[str, list[tuple[str, DelaySystem, int]], list[Mode] | None]:
+    if route not in _ROUTES:
+        raise ConfigError(f"route: expected one of {', '.join(_ROUTES)}, found {route!r}")
     modes = None if route == "monolithic" else modal_systems(loop)
     if modes is None:
-        if route == "modes":
-            raise ConfigError("route: 'modes' needs commuting coupling matrices (symmetric protocol or a regular graph)")
+        if route in ("modes", "polytope"):
+            raise ConfigError(
+                f"route: {route!r} needs commuting coupling matrices (symmetric protocol or a regular graph)"
+            )
         parts = [(f"joint {k + 1}, whole network", loop.joint_system(k), 1) for k in range(len(loop.lam))]
-        return "monolithic", parts
-    return "modes", [(m.label, m.system, m.multiplicity) for m in modes]
+        return "monolithic", parts, None
+    return "modes", [(m.label, m.system, m.multiplicity) for m in modes], modes
 
 
 def _system_key(system: DelaySystem) -> bytes:
@@ -270,7 +280,7 @@ def certify(
     route: str = "auto",
     search_tol: float = 1e-4,
 ) -> Certificate:
-    """Certify the configured network at delay ``tau`` (default: the configured one).
+    r"""Certify the configured network at delay ``tau`` (default: the configured one).
 
     Parameters
     ----------
@@ -279,10 +289,34 @@ def certify(
     tau, protocol, method, order
         Overrides of the configured values.
     route
-        ``"auto"`` (per-mode where that split is exact, else monolithic), ``"modes"`` or
-        ``"monolithic"``.
+        ``"auto"`` (per-mode where that split is exact, with the polytopic speed-up below where a
+        joint has at least :data:`POLYTOPE_MIN_MODES` distinct delayed modes; else monolithic),
+        ``"modes"`` (one LMI per distinct mode), ``"polytope"`` (the polytopic cover for every
+        joint with at least two distinct delayed modes) or ``"monolithic"``. The first three
+        report ``route == "modes"``.
     search_tol
         Absolute tolerance of the bisection for the largest certified delay.
+
+    Notes
+    -----
+    *Warm brackets.* The largest certified delay of a part is searched from above, starting at
+    the part's exact delay margin (no LK certificate can exist there: a root is on the axis), see
+    :func:`stability.lmi.max_certified_tau` (``upper``).
+
+    *Polytopic cover of the modes.* The mode systems of one joint are affine in the mode
+    parameters :math:`(k_0, k_1)` (:func:`stability.closed_loop.assemble`: :math:`A_0 = [[-\lambda
+    - k_0, -\lambda], [k_0, 0]]`, :math:`A_1 = [[-k_1, 0], [k_1, 0]]`), and for the protocols with
+    an exact split the modes lie on a segment (``symmetric``: :math:`k_0 = 0`,
+    :math:`k_1 = \lambda_0\lambda_i(L)`; ``paper``/``compensated`` on :math:`d`-regular graphs:
+    :math:`k_0 = \lambda_0 d`, :math:`k_1 = -\lambda_0\alpha_i`). The Schur form of the LK
+    conditions is affine in :math:`(A, B)` for fixed decision matrices, so one set of matrices
+    satisfying it (with margin ε) at the two end systems of a piece of the segment satisfies it
+    at every system in between (:func:`stability.lmi.certify_polytope`). The segment is covered
+    adaptively: a piece whose common-matrix LMI fails is split at its middle mode; pieces of at
+    most two modes are solved mode by mode with :func:`stability.lmi.certify_lmi`. Whatever
+    covered a mode, the mode counts as certified only after the NumPy re-check of the standard
+    conditions at that mode with the matrices that certify it (batched eigenvalues), and each
+    part's ``tau_max_lmi`` is the largest delay at which the whole cover succeeded.
     """
     start = time.perf_counter()
     overrides: dict[str, Any] = {}
@@ -298,8 +332,10 @@ def certify(
     if overrides or cert_over:
         cfg = cfg.with_overrides(coupling=overrides, certify=cert_over)
     tau_v = cfg.coupling.tau
-    meth, ordr = cfg.certify.method, cfg.certify.order
-    label_order: int | None = {"jensen": 0, "wirtinger": 1, "delay-independent": None}.get(meth, ordr)
+    meth = cfg.certify.method
+    label_order: int | None = {"jensen": 0, "wirtinger": 1, "delay-independent": None}.get(meth, cfg.certify.order)
+    # the configured order belongs to bessel-legendre only: jensen/wirtinger fix it, delay-independent has none
+    ordr = cfg.certify.order if meth == "bessel-legendre" else None
     eps = cfg.certify.epsilon
     timings: dict[str, float] = {}
 
@@ -309,30 +345,44 @@ def certify(
 
     t0 = time.perf_counter()
     loop = network_loop(cfg.coupling.protocol, cfg.network.adjacency_matrix, cfg.controller.lam, cfg.coupling.lambda0)
-    route_used, raw_parts = _parts(loop, route)
+    route_used, raw_parts, modes = _parts_and_modes(loop, route)
     timings["closed loop"] = time.perf_counter() - t0
 
-    cache: dict[bytes, PartCertificate] = {}
+    # exact analysis of every distinct part (never skipped)
+    t0 = time.perf_counter()
+    distinct: dict[bytes, tuple[DelaySystem, spectral.StabilityAt, spectral.DelayMargin]] = {}
+    for _, system, _ in raw_parts:
+        key = _system_key(system)
+        if key not in distinct:
+            distinct[key] = (
+                system,
+                spectral.is_stable(system.A0, system.A1, tau_v),
+                spectral.delay_margin(system.A0, system.A1),
+            )
+    timings["exact"] = time.perf_counter() - t0
+
+    # LMI: polytopic covers of the mode segments first, then one LMI per remaining distinct part
+    t0 = time.perf_counter()
+    lmi_of: dict[bytes, tuple[lmi.LMIResult | None, float]] = {}
+    if modes is not None and route in ("auto", "polytope") and tau_v > 0:
+        least = 2 if route == "polytope" else POLYTOPE_MIN_MODES
+        for group in _segment_groups(modes, least):
+            uppers = [_upper(distinct[_system_key(m.system)][2]) for m in group]
+            upper = None if any(u is None for u in uppers) else min(uppers)
+            lmi_of.update(_cover_group(group, tau_v, meth, ordr, eps, search_tol, upper))
+    timings["LMI polytope"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for key, (system, _, margin) in distinct.items():
+        if key not in lmi_of:
+            lmi_of[key] = _lmi_part(system, tau_v, meth, ordr, eps, search_tol, _upper(margin))
+    timings["LMI"] = time.perf_counter() - t0 + timings["LMI polytope"]
+
     parts: list[PartCertificate] = []
-    t_lmi = t_exact = 0.0
     for label, system, mult in raw_parts:
         key = _system_key(system)
-        if key in cache:
-            hit = cache[key]
-            parts.append(PartCertificate(label, system, mult, hit.lmi, hit.exact, hit.margin, hit.tau_max_lmi))
-            continue
-        t0 = time.perf_counter()
-        exact = spectral.is_stable(system.A0, system.A1, tau_v)
-        margin = spectral.delay_margin(system.A0, system.A1)
-        t_exact += time.perf_counter() - t0
-        t0 = time.perf_counter()
-        result, tau_max = _lmi_part(system, tau_v, meth, ordr, eps, search_tol)
-        t_lmi += time.perf_counter() - t0
-        part = PartCertificate(label, system, mult, result, exact, margin, tau_max)
-        cache[key] = part
-        parts.append(part)
-    timings["LMI"] = t_lmi
-    timings["exact"] = t_exact
+        _, exact, margin = distinct[key]
+        result, tau_max = lmi_of[key]
+        parts.append(PartCertificate(label, system, mult, result, exact, margin, tau_max))
 
     verdict, reason = _verdict(sliding, parts, tau_v, meth, loop.protocol.forced)
     rightmost = max((p.exact.rightmost for p in parts if np.isfinite(p.exact.rightmost)),
@@ -360,8 +410,15 @@ def certify(
     )
 
 
+def _upper(margin: spectral.DelayMargin) -> float | None:
+    """The exact margin as a warm upper end for the LMI search (``None`` if there is none)."""
+    if margin.marginal or not margin.stable_at_zero or not math.isfinite(margin.margin) or margin.margin <= 0:
+        return None
+    return float(margin.margin)
+
+
 def _lmi_part(
-    system: DelaySystem, tau: float, method: str, order: int, eps: float, tol: float
+    system: DelaySystem, tau: float, method: str, order: int | None, eps: float, tol: float, upper: float | None = None
 ) -> tuple[lmi.LMIResult | None, float]:
     """LMI certificate at ``tau`` and the largest certified delay of one part."""
     A0, A1 = system.A0, system.A1
@@ -380,9 +437,126 @@ def _lmi_part(
             margin_required=eps, solve_time=0.0, method="lyapunov", order=None, tau=tau,
         )
     else:
-        res = lmi.certify_lmi(A0, A1, tau, method=method, order=order, epsilon=eps)
-    search = lmi.max_certified_tau(A0, A1, method=method, order=order, epsilon=eps, tol=tol)
+        # SCS is tried only where Clarabel's answer is inconclusive (e.g. "optimal_inaccurate");
+        # its matrices go through the same NumPy re-check
+        res = lmi.certify_lmi(A0, A1, tau, method=method, order=order, epsilon=eps, solvers=_SOLVERS)
+    search = lmi.max_certified_tau(A0, A1, method=method, order=order, epsilon=eps, tol=tol, upper=upper)
     return res, search.tau_max
+
+
+_SOLVERS = ("CLARABEL", "SCS")
+
+#: ``route="auto"`` uses the polytopic cover for a joint with at least this many distinct delayed modes.
+POLYTOPE_MIN_MODES = 3
+
+
+def _segment_groups(modes: list[Mode], least: int) -> list[list[Mode]]:
+    """Per joint: the distinct delayed 2-state modes, sorted along their segment in (k0, k1).
+
+    Joints whose modes are fewer than ``least`` or not collinear in (k0, k1) are left out (they
+    are certified mode by mode).
+    """
+    groups = []
+    for joint in sorted({m.joint for m in modes}):
+        seen: dict[bytes, Mode] = {}
+        for m in modes:
+            if m.joint == joint and m.system.n == 2 and np.any(m.system.A1):
+                seen.setdefault(_system_key(m.system), m)
+        group = list(seen.values())
+        if len(group) < max(least, 2):
+            continue
+        pts = np.array([[m.k0, m.k1] for m in group])
+        centre = pts.mean(axis=0)
+        _, sv, vt = np.linalg.svd(pts - centre)
+        scale = max(1.0, float(np.abs(pts).max()))
+        if sv.size > 1 and sv[1] > 1e-9 * scale * math.sqrt(len(group)):
+            continue  # not on a segment
+        order = np.argsort((pts - centre) @ vt[0], kind="stable")
+        groups.append([group[i] for i in order])
+    return groups
+
+
+@dataclass(frozen=True)
+class _Cover:
+    """Outcome of covering one segment of modes at one delay."""
+
+    certified: bool
+    tau: float
+    results: tuple[lmi.LMIResult | None, ...]
+    pieces: int
+    solves: int
+
+
+def _cover(
+    group: list[Mode], tau: float, method: str, order: int | None, eps: float, *, stop_early: bool
+) -> _Cover:
+    """Certify every mode of ``group`` at ``tau``: polytopes over pieces, split where they fail."""
+    systems = [(m.system.A0, m.system.A1) for m in group]
+    results: list[lmi.LMIResult | None] = [None] * len(group)
+    stack = [(0, len(group) - 1)]
+    pieces = solves = 0
+    ok = True
+    while stack:
+        i, j = stack.pop()
+        if j - i + 1 <= 2:
+            for idx in range(i, j + 1):
+                if results[idx] is not None:
+                    continue
+                solves += 1
+                r = lmi.certify_lmi(*systems[idx], tau, method=method, order=order, epsilon=eps)
+                results[idx] = r
+                ok = ok and r.certified
+                if not r.certified and stop_early:
+                    return _Cover(False, tau, tuple(results), pieces, solves)
+            continue
+        solves += 1
+        pr = lmi.certify_polytope([systems[i], systems[j]], tau, method=method, order=order, epsilon=eps,
+                                  check=systems[i : j + 1])
+        if pr.certified:
+            pieces += 1
+            first, last = group[i], group[j]
+            for local, idx in enumerate(range(i, j + 1)):
+                if results[idx] is not None and results[idx].certified:
+                    continue
+                mins = pr.system_margins(local)
+                results[idx] = lmi.LMIResult(
+                    verdict=CERTIFIED,
+                    reason=(
+                        f"polytopic certificate: LK matrices common to the {j - i + 1} modes of joint {first.joint + 1} "
+                        f"with (k0, k1) from ({first.k0:.6g}, {first.k1:.6g}) to ({last.k0:.6g}, {last.k1:.6g}); "
+                        f"{pr.solver} status {pr.status}; NumPy re-check of this mode: every condition has margin "
+                        f">= {eps * lmi.RECHECK_FRACTION:.3e} (smallest {min(mins.values()):.3e})"
+                    ),
+                    status=pr.status,
+                    matrices=pr.matrices,
+                    min_eigenvalues=mins,
+                    margin_required=eps,
+                    solve_time=pr.solve_time,
+                    method=method,
+                    order=pr.order,
+                    tau=tau,
+                    optimal_margin=pr.optimal_margin,
+                    solver=pr.solver,
+                )
+            continue
+        mid = (i + j) // 2
+        stack.extend([(mid, j), (i, mid)])
+    return _Cover(ok, tau, tuple(results), pieces, solves)
+
+
+def _cover_group(
+    group: list[Mode], tau: float, method: str, order: int | None, eps: float, tol: float, upper: float | None
+) -> dict[bytes, tuple[lmi.LMIResult | None, float]]:
+    """Certificate at ``tau`` and the largest delay at which the whole cover succeeds."""
+    at_tau = _cover(group, tau, method, order, eps, stop_early=False)
+
+    def run(t: float) -> _Cover:
+        return _cover(group, t, method, order, eps, stop_early=True)
+
+    a, b = group[-1].system.A0, group[-1].system.A1
+    tau0 = 1.0 / (1.0 + np.linalg.norm(a, 2) + np.linalg.norm(b, 2))
+    tau_max = lmi._search(run, method, tau0, None, upper, tol)[0]
+    return {_system_key(m.system): (r, tau_max) for m, r in zip(group, at_tau.results, strict=True)}
 
 
 def _verdict(
@@ -536,7 +710,9 @@ def margin_study(
     )
 
 
-def network_parts(cfg: Config, *, protocol: str | None = None, route: str = "auto") -> tuple[str, list[tuple[str, DelaySystem, int]]]:
+def network_parts(
+    cfg: Config, *, protocol: str | None = None, route: str = "auto"
+) -> tuple[str, list[tuple[str, DelaySystem, int]]]:
     """The delayed parts of a configured network (per mode where exact, else per joint)."""
     loop = network_loop(protocol or cfg.coupling.protocol, cfg.network.adjacency_matrix, cfg.controller.lam,
                         cfg.coupling.lambda0)

@@ -73,9 +73,11 @@ __all__ = [
     "Remainder",
     "Signal",
     "Step",
+    "affine_template",
     "bessel_legendre",
     "compile_template",
     "compiled",
+    "compiled_affine",
     "delay_independent",
     "derive",
     "legendre_derivative_coefficients",
@@ -394,6 +396,8 @@ class LMITemplate:
     conditions: tuple[Condition, ...]
     system_symbols: tuple[sp.MatrixSymbol, ...] = (A, B)
     scalar_symbols: tuple[sp.Symbol, ...] = (tau,)
+    #: ``"standard"``, or ``"affine"`` for the Schur form of :func:`derive` (``schur=True``).
+    variant: str = "standard"
 
     def condition(self, name: str) -> Condition:
         """The condition called ``name``."""
@@ -481,7 +485,7 @@ def _legendre_integral_form(x_sig: Signal, moments: Sequence[str], k: int) -> Li
     return form
 
 
-def derive(functional: Functional) -> LMITemplate:
+def derive(functional: Functional, *, schur: bool = False) -> LMITemplate:
     r"""Differentiate ``functional`` along the trajectories and collect its LMI conditions.
 
     Steps (each recorded in :attr:`LMITemplate.steps`):
@@ -495,6 +499,23 @@ def derive(functional: Functional) -> LMITemplate:
        :math:`\tau\int_{t-\tau}^t \dot y^\top R\dot y \ge \sum_{k=0}^{N}(2k+1)\,
        \vartheta_k^\top R\vartheta_k`, :math:`\vartheta_k = \int_{t-\tau}^t\ell_k\dot y`.
     3. *positivity*: :math:`V \ge \xi^\top(P + \text{Bessel bounds of the integral terms})\xi`.
+
+    With ``schur=True`` every term :math:`\tau^2\dot y^\top R\dot y = \tau^2 (\Pi\zeta)^\top R
+    (\Pi\zeta)` of the derivative condition (the only place where the system matrices enter
+    quadratically) is replaced by its Schur complement over an extra block :math:`w_R`:
+
+    .. math::
+
+        \Phi_{\mathrm{aff}} + \tau^2\Pi^\top R\,\Pi \prec 0
+        \iff
+        \begin{pmatrix}\Phi_{\mathrm{aff}} & \tau\Pi^\top R\\ \tau R\Pi & -R\end{pmatrix} \prec 0
+        \quad (R \succ 0),
+
+    (Schur complement with respect to :math:`-R \prec 0`), and the margin carries over: if the
+    right-hand matrix is :math:`\preceq -\varepsilon I` then so is the left-hand one, because
+    :math:`-R + \varepsilon I \prec 0` and :math:`(-R + \varepsilon I)^{-1} \preceq (-R)^{-1}`.
+    Every block of the result is linear in :math:`(A, B)` for fixed decision matrices (variant
+    ``"affine"``).
     """
     sig = {s.name: s for s in functional.signals}
     sym_syms: list[sp.MatrixSymbol] = []
@@ -512,6 +533,8 @@ def derive(functional: Functional) -> LMITemplate:
 
     zeta = functional.zeta
     phi0 = _QuadForm(zeta, sym_syms)
+    phi_aff = _QuadForm(zeta, sym_syms)  # phi0 without the τ² terms (used with ``schur``)
+    schur_blocks: list[tuple[str, LinearForm, sp.MatrixExpr]] = []
     bound = _QuadForm(zeta, sym_syms)
     remainders: list[Remainder] = []
     steps: list[Step] = []
@@ -537,6 +560,7 @@ def derive(functional: Functional) -> LMITemplate:
                     if d is None:
                         raise ConfigError(f"signal {sj!r}: expected a derivative, found None")
                     phi0.add_bilinear(get(si).value, spec.block(i, j), d, sp.Integer(2))
+                    phi_aff.add_bilinear(get(si).value, spec.block(i, j), d, sp.Integer(2))
                     pos.add_bilinear(LinearForm.block(si), spec.block(i, j), LinearForm.block(sj))
         elif isinstance(term, IntegralTerm):
             y = get(term.signal)
@@ -545,6 +569,8 @@ def derive(functional: Functional) -> LMITemplate:
             m = spec.block(0, 0)
             phi0.add_bilinear(y.value, m, y.value)
             phi0.add_bilinear(y.delayed, m, y.delayed, sp.Integer(-1))
+            phi_aff.add_bilinear(y.value, m, y.value)
+            phi_aff.add_bilinear(y.delayed, m, y.delayed, sp.Integer(-1))
             for k, om in enumerate(term.moments):
                 if om not in pos.index:
                     raise ConfigError(f"IntegralTerm {spec.name}: moment {om!r} is not in the state {state}")
@@ -558,6 +584,7 @@ def derive(functional: Functional) -> LMITemplate:
                 raise ConfigError(f"signal {y.name!r}: expected a derivative, found None")
             m = spec.block(0, 0)
             phi0.add_bilinear(y.derivative, m, y.derivative, tau**2)
+            schur_blocks.append((f"w_{spec.name}", y.derivative, m))
             remainders.append(Remainder(-tau, spec.name, term.signal))
             step_form = _QuadForm(zeta, sym_syms)
             for k in range(term.order + 1):
@@ -581,9 +608,25 @@ def derive(functional: Functional) -> LMITemplate:
     derivative = phi0.condition("derivative (exact, before inequalities)", NEGATIVE)
     steps.append(Step("differentiate along trajectories", "V̇ = ζᵀΦ₀ζ + Σ remainders", derivative))
     steps.extend(bound_steps)
-    total = _QuadForm(zeta, sym_syms)
-    total.add(phi0)
-    total.add(bound)
+    if schur:
+        names = (*zeta, *(w for w, _, _ in schur_blocks))
+        total = _QuadForm(names, sym_syms)
+        total.add(phi_aff)
+        total.add(bound)
+        for w, pi, m in schur_blocks:
+            total.add_bilinear(pi, m, LinearForm.block(w), 2 * tau)  # off-diagonal τ Πᵀ R
+            total.add_bilinear(LinearForm.block(w), m, LinearForm.block(w), sp.Integer(-1))  # -R
+        steps.append(
+            Step(
+                "Schur complement of the τ² terms",
+                "Φ_aff + τ² Πᵀ R Π ≺ 0 ⟺ [[Φ_aff, τ Πᵀ R], [τ R Π, -R]] ≺ 0 (R ≻ 0): affine in (A, B)",
+                total.condition("derivative (Schur form)", NEGATIVE),
+            )
+        )
+    else:
+        total = _QuadForm(zeta, sym_syms)
+        total.add(phi0)
+        total.add(bound)
     conditions = [total.condition("derivative", NEGATIVE)]
     if state:
         positivity = pos.condition("positivity", POSITIVE)
@@ -602,6 +645,7 @@ def derive(functional: Functional) -> LMITemplate:
         conditions=tuple(conditions),
         system_symbols=functional.system_symbols,
         scalar_symbols=functional.scalar_symbols,
+        variant="affine" if schur else "standard",
     )
 
 
@@ -686,6 +730,30 @@ def delay_independent() -> LMITemplate:
 def bessel_legendre(order: int) -> LMITemplate:
     """Template of :func:`bessel_legendre_functional` (cached per order)."""
     return derive(bessel_legendre_functional(order))
+
+
+@cache
+def affine_template(method: str, order: int | None = None) -> LMITemplate:
+    r"""Schur form of :func:`template` (``derive(..., schur=True)``): affine in :math:`(A, B)`.
+
+    For fixed decision matrices every condition is an affine function of :math:`(A, B)`, so
+    the set of systems it certifies is convex: matrices that satisfy it at the vertices of a
+    polytope of systems satisfy it at every convex combination (see :func:`derive`).
+    """
+    if method == "delay-independent":
+        return derive(delay_independent_functional(), schur=True)
+    if method in _METHOD_ORDER:
+        if order is not None and order != _METHOD_ORDER[method]:
+            raise ConfigError(f"order: expected {_METHOD_ORDER[method]} or None for {method}, found {order!r}")
+        order = _METHOD_ORDER[method]
+    elif method == "bessel-legendre":
+        if order is None:
+            raise ConfigError("order: expected an integer >= 0 for method 'bessel-legendre', found None")
+    else:
+        raise ConfigError(
+            f"method: expected one of 'bessel-legendre', 'jensen', 'wirtinger', 'delay-independent', found {method!r}"
+        )
+    return derive(bessel_legendre_functional(order), schur=True)
 
 
 _METHOD_ORDER = {"jensen": 0, "wirtinger": 1}
@@ -849,6 +917,67 @@ class CompiledTemplate:
             out[cond.name] = np.block(grid)
         return out
 
+    def system_degree(self) -> int:
+        """Largest number of system-matrix factors (``A``, ``B``) in one term (1: affine)."""
+        names = set(self.system_names)
+        return max(
+            (sum(f.name in names for f in (*t.left, *t.right)) for c in self.conditions for t in c.terms),
+            default=0,
+        )
+
+    def system_free(self, index: int) -> bool:
+        """True when condition ``index`` does not involve the system matrices at all."""
+        names = set(self.system_names)
+        return not any(f.name in names for t in self.conditions[index].terms for f in (*t.left, *t.right))
+
+    def evaluate_many(
+        self,
+        systems: Mapping[str, np.ndarray],
+        scalars: Mapping[str, float],
+        matrices: Mapping[str, np.ndarray],
+    ) -> dict[str, np.ndarray]:
+        """:meth:`evaluate` for a stack of systems (arrays ``K × n × n``) and one set of matrices.
+
+        Condition name → ``K × d × d`` array, by the same direct block products ``c·L·D·R``
+        (batched :func:`numpy.matmul`), not through the solver's vectorised maps.
+        """
+        sys_arr = {k: np.asarray(v, dtype=float) for k, v in systems.items()}
+        first = sys_arr[self.system_names[0]]
+        if first.ndim != 3 or first.shape[1] != first.shape[2]:
+            raise ConfigError(f"systems: expected arrays of shape (K, n, n), found {first.shape}")
+        count, size = first.shape[0], first.shape[1]
+        specs = {s.name: s for s in self.template.decision}
+        mats = {}
+        for k, v in matrices.items():
+            m = np.asarray(v, dtype=float)
+            mats[k] = 0.5 * (m + m.T) if k in specs and specs[k].symmetric else m
+        sys_t = {k: np.swapaxes(v, 1, 2) for k, v in sys_arr.items()}
+
+        def product(factors: tuple[_Factor, ...]) -> np.ndarray | None:
+            out = None
+            for f in factors:
+                m = sys_t[f.name] if f.transposed else sys_arr[f.name]
+                out = m if out is None else out @ m
+            return out
+
+        out = {}
+        for cond in self.conditions:
+            k = cond.nblocks
+            x = np.zeros((count, k * size, k * size))
+            for t in cond.terms:
+                bi, bj = t.vblock
+                d = mats[t.var][bi * size : (bi + 1) * size, bj * size : (bj + 1) * size]
+                if t.vtransposed:
+                    d = d.T
+                c = self._scalars(scalars, t.coeff)
+                left, right = product(t.left), product(t.right)
+                val = d if left is None else left @ d
+                if right is not None:
+                    val = val @ right
+                x[:, t.row * size : (t.row + 1) * size, t.col * size : (t.col + 1) * size] += c * val
+            out[cond.name] = x
+        return out
+
     # ---- vectorised maps (used to build the solver problem)
     def prepare(self, system: Mapping[str, np.ndarray]) -> _Prepared:
         """Precompute the ``τ``-independent parts of every ``G_c`` for numeric system matrices."""
@@ -973,3 +1102,21 @@ def compiled(method: str, order: int | None = None) -> CompiledTemplate:
         order = _METHOD_ORDER[method]
         method = "bessel-legendre"
     return compile_template(template(method, order))
+
+
+@cache
+def compiled_affine(method: str, order: int | None = None) -> CompiledTemplate:
+    """Compiled :func:`affine_template` for ``(method, order)``, cached; checked to be affine.
+
+    Raises
+    ------
+    ComputationError
+        If some term carries more than one factor ``A`` or ``B`` (the Schur form failed).
+    """
+    if method in _METHOD_ORDER:
+        order = _METHOD_ORDER[method]
+        method = "bessel-legendre"
+    comp = compile_template(affine_template(method, order))
+    if comp.system_degree() > 1:
+        raise ComputationError(f"affine template {method}/{order}: a term is not affine in the system matrices")
+    return comp

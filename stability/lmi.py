@@ -44,10 +44,15 @@ __all__ = [
     "INCONCLUSIVE",
     "NOT_CERTIFIED",
     "LMIResult",
+    "PolytopeResult",
+    "PolytopeSearch",
     "TauSearch",
     "certify_lmi",
+    "certify_polytope",
     "condition_margins",
+    "condition_margins_many",
     "max_certified_tau",
+    "max_certified_tau_polytope",
     "recheck",
 ]
 
@@ -148,6 +153,7 @@ class _Bundle:
     h_param: cp.Parameter | None = None
     prepared_key: bytes | None = None
     prepared: Any = None
+    fresh: bool = False
 
     def prepare(self, a: np.ndarray, b: np.ndarray) -> Any:
         key = a.tobytes() + b.tobytes()
@@ -244,10 +250,19 @@ class _Solved:
     solver: str
 
 
-def _solve(problem: cp.Problem, bundle: _Bundle, solver: str) -> _Solved:
-    """Run the solver; every failure becomes a status with the solver's words (no exception)."""
+#: Clarabel settings passed on a retry (its defaults; passing any forces a fresh solver object).
+_FRESH_CLARABEL = {"direct_solve_method": "qdldl"}
+
+
+def _solve(problem: cp.Problem, bundle: Any, solver: str) -> _Solved:
+    """Run the solver; every failure becomes a status with the solver's words (no exception).
+
+    With ``bundle.fresh`` set (the retry of :func:`certify_lmi`), Clarabel gets explicit settings,
+    which makes cvxpy build a new solver object instead of updating the cached one.
+    """
+    fresh = getattr(bundle, "fresh", False) and solver == "CLARABEL"
     try:
-        problem.solve(solver=solver)
+        problem.solve(solver=solver, **(_FRESH_CLARABEL if fresh else {}))
     except cp.error.SolverError as exc:
         return _Solved("error", None, math.nan, f"cvxpy SolverError: {exc}", solver)
     except (ValueError, ArithmeticError, RuntimeError) as exc:  # clarabel raises these from Rust
@@ -271,7 +286,11 @@ def _compiled_for(obj: Any) -> lkf.CompiledTemplate:
     if isinstance(obj, lkf.CompiledTemplate):
         return obj
     if isinstance(obj, lkf.LMITemplate):
-        return lkf.compile_template(obj) if obj.method == "custom" else lkf.compiled(*_method_key(obj))
+        if obj.method == "custom":
+            return lkf.compile_template(obj)
+        if getattr(obj, "variant", "standard") == "affine":
+            return lkf.compiled_affine(*_method_key(obj))
+        return lkf.compiled(*_method_key(obj))
     if isinstance(obj, LMIResult):
         return lkf.compiled(*_normalise_method(obj.method, obj.order))
     raise ConfigError(f"template_or_result: expected an LMITemplate, CompiledTemplate or LMIResult, found {obj!r}")
@@ -306,6 +325,40 @@ def condition_margins(template_or_result: Any, A: Any, B: Any, tau: float, matri
         x = 0.5 * (x + x.T)
         ev = np.linalg.eigvalsh(-x if cond.sense == lkf.NEGATIVE else x)
         out[cond.name] = float(ev[0])
+    return out
+
+
+def condition_margins_many(
+    template_or_result: Any, As: Any, Bs: Any, tau: float, matrices: Mapping[str, Any]
+) -> dict[str, np.ndarray]:
+    r""":func:`condition_margins` of one set of matrices on a stack of systems at once.
+
+    ``As``, ``Bs``: arrays ``K × n × n``. Returns condition name → length-``K`` array of margins
+    (:math:`\lambda_{\min}(-X)` for ``X ≺ 0``, :math:`\lambda_{\min}(X)` for ``X ≻ 0``), from
+    :meth:`~stability.lkf.CompiledTemplate.evaluate_many` (direct block products) and a
+    batched :func:`numpy.linalg.eigvalsh` of the symmetrised matrices.
+    """
+    comp = _compiled_for(template_or_result)
+    a = np.asarray(As, dtype=float)
+    b = np.asarray(Bs, dtype=float)
+    if a.ndim != 3 or a.shape[1] != a.shape[2] or b.shape != a.shape:
+        raise ConfigError(f"As, Bs: expected two arrays of equal shape (K, n, n), found {a.shape} and {b.shape}")
+    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+        raise ConfigError("As, Bs: expected finite entries, found nan or inf")
+    tau_value = positive_float("tau", tau)
+    size = a.shape[1]
+    mats = {}
+    for spec in comp.template.decision:
+        if spec.name not in matrices:
+            raise ConfigError(f"matrices: expected a matrix named {spec.name!r}, found {sorted(matrices)}")
+        mats[spec.name] = as_matrix(f"matrices[{spec.name!r}]", matrices[spec.name], spec.shape(size))
+    values = comp.evaluate_many({"A": a, "B": b}, {"tau": tau_value}, mats)
+    out = {}
+    for cond in comp.conditions:
+        x = values[cond.name]
+        x = 0.5 * (x + np.swapaxes(x, 1, 2))
+        ev = np.linalg.eigvalsh(-x if cond.sense == lkf.NEGATIVE else x)
+        out[cond.name] = ev[:, 0].copy()
     return out
 
 
@@ -369,6 +422,19 @@ def certify_lmi(
         result = _judge(_solve(problem, bundle, solver), bundle, a, b, tau_value, eps, method, label_order, start)
         if result.verdict != INCONCLUSIVE:
             break
+    if result.verdict == INCONCLUSIVE and result.status == cp.OPTIMAL_INACCURATE and solvers[0] == "CLARABEL":
+        # cvxpy re-uses the Clarabel solver object between solves of a parametrised problem
+        # (data update); that path sometimes ends "AlmostSolved" where a fresh factorisation of
+        # the same problem ends "Solved". Retry once with a fresh solver (explicit settings, equal
+        # to Clarabel's defaults); the same rules — status optimal and the NumPy re-check — decide.
+        bundle.fresh = True
+        try:
+            solved = _solve(problem, bundle, "CLARABEL")
+        finally:
+            bundle.fresh = False
+        retry = _judge(solved, bundle, a, b, tau_value, eps, method, label_order, start)
+        if retry.verdict != INCONCLUSIVE:
+            return LMIResult(**{**retry.__dict__, "reason": retry.reason + f" (fresh-solver retry after: {result.reason})"})
     return result
 
 
@@ -445,6 +511,7 @@ def max_certified_tau(
     epsilon: float = 1e-6,
     tol: float = 1e-4,
     tau_hi: float | None = None,
+    upper: float | None = None,
 ) -> TauSearch:
     r"""Largest delay certified by ``method``: growth phase, then bisection to width ``tol``.
 
@@ -455,6 +522,15 @@ def max_certified_tau(
     ``tau_max`` is the certified end ``lo`` — never the unverified ``hi``. Bisection assumes
     the certified set is an interval ``(0, τ_LMI]``.
 
+    ``upper`` is a warm start from above, typically the exact delay margin: at the margin a
+    characteristic root lies on the imaginary axis, so no LK certificate (which proves
+    exponential stability) can exist there. The LMI is solved at ``upper`` once, as evidence
+    (if it *is* certified there, ``upper`` is ignored and the cold search runs); the search then
+    probes ``upper - tol``, ``upper - 8 tol``, ``upper - 64 tol``, … (then halvings below
+    ``upper/2``) until one is certified and bisects the last gap. A near-exact functional
+    therefore costs three solves instead of ~20. ``upper`` only changes where the search
+    looks, never what counts as certified.
+
     The delay-independent certificate does not depend on ``τ``: certified at ``τ = 1`` gives
     ``tau_max = inf``.
     """
@@ -463,6 +539,7 @@ def max_certified_tau(
     tol = positive_float("tol", tol)
     eps = positive_float("epsilon", epsilon)
     cap = None if tau_hi is None else positive_float("tau_hi", tau_hi)
+    top = None if upper is None or not math.isfinite(upper) else positive_float("upper", upper)
     _normalise_method(method, order)
     kw = {"method": method, "order": order, "epsilon": eps}
     label_order = _normalise_method(method, order)[1]
@@ -471,30 +548,65 @@ def max_certified_tau(
     def run(t: float) -> LMIResult:
         return certify_lmi(a, b, t, **kw)
 
+    tau0 = 1.0 / (1.0 + np.linalg.norm(a, 2) + np.linalg.norm(b, 2))
+    tau_max, iters, results, note = _search(run, method, tau0, cap, top, tol)
+    if note.startswith("not certified at any"):
+        note += f"; A + B is {'' if hurwitz else 'not '}Hurwitz"
+    return TauSearch(tau_max, iters, results, tol, method, label_order, note)
+
+
+def _search(
+    run: Any, method: str, tau0: float, cap: float | None, top: float | None, tol: float
+) -> tuple[float, int, tuple[Any, ...], str]:
+    """The search of :func:`max_certified_tau` over any ``run(τ) -> result with .certified``."""
     if method == "delay-independent":
         r = run(1.0 if cap is None else cap)
         if r.certified:
-            return TauSearch(math.inf, 1, (r,), tol, method, label_order, "certificate independent of τ")
-        return TauSearch(0.0, 1, (r,), tol, method, label_order, f"not certified: {r.reason}")
+            return math.inf, 1, (r,), "certificate independent of τ"
+        return 0.0, 1, (r,), f"not certified: {r.reason}"
 
     iters = 0
-    tau0 = 1.0 / (1.0 + np.linalg.norm(a, 2) + np.linalg.norm(b, 2))
     if cap is not None:
         tau0 = min(tau0, cap)
-    lo_res: LMIResult | None = None
-    hi_res: LMIResult | None = None
-    t = tau0
-    while t >= 1e-6 * tau0:
+        if top is not None and top > cap:
+            top = None  # the cap is below the warm start: the cold search handles it
+    lo_res: Any = None
+    hi_res: Any = None
+    warm = ""
+    if top is not None:
         iters += 1
-        r = run(t)
+        r = run(top)
         if r.certified:
-            lo_res = r
-            break
-        hi_res = r
-        t /= 10.0
+            warm = f" (certified at the warm upper end {top:.6g}: warm start ignored)"
+        else:
+            hi_res = r
+            gap = tol
+            while lo_res is None:
+                t = top - gap if top - gap > 0.5 * top else 0.5 * hi_res.tau
+                if t < 1e-6 * top:
+                    break
+                iters += 1
+                r = run(t)
+                if r.certified:
+                    lo_res = r
+                else:
+                    hi_res = r
+                    gap *= 8.0
+            if lo_res is None:
+                return 0.0, iters, (hi_res,), f"not certified at any τ down to {hi_res.tau:.1e} below the warm start"
     if lo_res is None:
-        note = f"not certified at any τ down to {t * 10:.1e}; A + B is {'' if hurwitz else 'not '}Hurwitz"
-        return TauSearch(0.0, iters, tuple(x for x in (hi_res,) if x is not None), tol, method, label_order, note)
+        hi_res = None
+        t = tau0
+        while t >= 1e-6 * tau0:
+            iters += 1
+            r = run(t)
+            if r.certified:
+                lo_res = r
+                break
+            hi_res = r
+            t /= 10.0
+        if lo_res is None:
+            return 0.0, iters, tuple(x for x in (hi_res,) if x is not None), f"not certified at any τ down to {t * 10:.1e}"
     if hi_res is None:
         # growth phase
         t = lo_res.tau
@@ -510,7 +622,7 @@ def max_certified_tau(
             t = t_next
             if t_next >= limit:
                 why = "tau_hi" if cap is not None else f"the search limit {limit:.3g}"
-                return TauSearch(t_next, iters, (lo_res,), tol, method, label_order, f"certified up to {why}")
+                return t_next, iters, (lo_res,), f"certified up to {why}{warm}"
     while hi_res.tau - lo_res.tau > tol:
         iters += 1
         mid = 0.5 * (lo_res.tau + hi_res.tau)
@@ -519,4 +631,315 @@ def max_certified_tau(
             lo_res = r
         else:
             hi_res = r
-    return TauSearch(lo_res.tau, iters, (lo_res, hi_res), tol, method, label_order, "bisection")
+    how = "bisection from the warm upper end" if top is not None and not warm else "bisection"
+    return lo_res.tau, iters, (lo_res, hi_res), how + warm
+
+
+# --------------------------------------------------------------------------- polytopic certificate
+
+
+@dataclass(frozen=True)
+class PolytopeResult:
+    r"""Outcome of :func:`certify_polytope`: one set of LK matrices for a polytope of systems.
+
+    Attributes
+    ----------
+    verdict, reason, status, matrices, margin_required, solve_time, method, order, tau,
+    optimal_margin, solver
+        As in :class:`LMIResult`; ``matrices`` are the common decision matrices.
+    vertex_margins
+        Per vertex: condition name → NumPy margin of the *affine* (Schur-form) conditions.
+    check_margins
+        Condition name → margins of the *standard* conditions (those :func:`certify_lmi`
+        re-checks) at every system of ``check`` (array, one entry per system).
+    """
+
+    verdict: str
+    reason: str
+    status: str
+    matrices: dict[str, np.ndarray]
+    vertex_margins: tuple[dict[str, float], ...]
+    check_margins: dict[str, np.ndarray]
+    margin_required: float
+    solve_time: float
+    method: str
+    order: int | None
+    tau: float
+    optimal_margin: float = math.nan
+    solver: str = "CLARABEL"
+
+    @property
+    def certified(self) -> bool:
+        """``verdict == "certified"``."""
+        return self.verdict == CERTIFIED
+
+    def system_margins(self, index: int) -> dict[str, float]:
+        """Standard-condition margins of checked system ``index``."""
+        return {k: float(v[index]) for k, v in self.check_margins.items()}
+
+
+@dataclass(frozen=True)
+class PolytopeSearch:
+    """Outcome of :func:`max_certified_tau_polytope` (fields as in :class:`TauSearch`)."""
+
+    tau_max: float
+    iterations: int
+    results: tuple[PolytopeResult, ...]
+    tol: float
+    method: str
+    order: int | None
+    note: str = ""
+
+
+@dataclass
+class _PolyBundle:
+    compiled: lkf.CompiledTemplate
+    size: int
+    nvert: int
+    m: int
+    dims: list[int]
+    senses: list[str]
+    shared: list[bool]  # condition does not involve (A, B): posed once, not per vertex
+    problem: cp.Problem | None = None
+    x: cp.Variable | None = None
+    t: cp.Variable | None = None
+    g_params: list[list[cp.Parameter | None]] = field(default_factory=list)
+    h_param: cp.Parameter | None = None
+    prepared: dict[bytes, Any] = field(default_factory=dict)
+
+
+_POLY_BUNDLES: dict[tuple[str, int | None, int, int], _PolyBundle] = {}
+
+
+def _poly_constraints(bundle: _PolyBundle, maps: list[list[Any]], h: Any) -> tuple[list[cp.Constraint], cp.Variable, cp.Variable]:
+    x = cp.Variable(bundle.m, name="x")
+    t = cp.Variable(name="t")
+    cons: list[cp.Constraint] = []
+    total = 0
+    for c, (k, sense, shared) in enumerate(zip(bundle.dims, bundle.senses, bundle.shared, strict=True)):
+        for v in range(1 if shared else bundle.nvert):
+            mat = cp.reshape(maps[v][c] @ x, (k, k), order="F")
+            if sense == lkf.NEGATIVE:
+                cons.append(-mat - t * np.eye(k) >> 0)
+            else:
+                cons.append(mat - t * np.eye(k) >> 0)
+                total += k
+    cons.append(h @ x == total)
+    return cons, x, t
+
+
+def _poly_bundle(method: str, order: int | None, size: int, nvert: int) -> _PolyBundle:
+    key = (method, order, size, nvert)
+    if key in _POLY_BUNDLES:
+        return _POLY_BUNDLES[key]
+    comp = lkf.compiled_affine(method, order)
+    m = comp.num_variables(size)
+    dims = [c.nblocks * size for c in comp.conditions]
+    senses = [c.sense for c in comp.conditions]
+    shared = [comp.system_free(i) for i in range(len(comp.conditions))]
+    bundle = _PolyBundle(comp, size, nvert, m, dims, senses, shared)
+    per_vertex = sum(k * k for k, sh in zip(dims, shared, strict=True) if not sh) * m
+    if per_vertex * nvert <= _DPP_LIMIT:
+        bundle.g_params = [
+            [cp.Parameter((k * k, m)) if (v == 0 or not sh) else None for k, sh in zip(dims, shared, strict=True)]
+            for v in range(nvert)
+        ]
+        bundle.h_param = cp.Parameter(m)
+        cons, bundle.x, bundle.t = _poly_constraints(bundle, bundle.g_params, bundle.h_param)
+        bundle.problem = cp.Problem(cp.Maximize(bundle.t), cons)
+    _POLY_BUNDLES[key] = bundle
+    return bundle
+
+
+def _poly_load(bundle: _PolyBundle, vertices: list[tuple[np.ndarray, np.ndarray]], tau_value: float) -> cp.Problem:
+    maps = []
+    for a, b in vertices:
+        key = a.tobytes() + b.tobytes()
+        if key not in bundle.prepared:
+            if len(bundle.prepared) > 64:
+                bundle.prepared.clear()
+            bundle.prepared[key] = bundle.compiled.prepare({"A": a, "B": b})
+        maps.append(bundle.prepared[key].maps({"tau": tau_value}))
+    h = np.zeros(bundle.m)
+    for g, k, sense in zip(maps[0], bundle.dims, bundle.senses, strict=True):
+        if sense == lkf.POSITIVE:
+            h += _trace_row(g, k)  # positive conditions are system-free: the same at every vertex
+    if bundle.problem is not None:
+        for v, row in enumerate(bundle.g_params):
+            for p, g in zip(row, maps[v], strict=True):
+                if p is not None:
+                    p.value = g
+        bundle.h_param.value = h
+        return bundle.problem
+    import scipy.sparse as sps
+
+    cons, bundle.x, bundle.t = _poly_constraints(bundle, [[sps.csr_matrix(g) for g in row] for row in maps], h)
+    return cp.Problem(cp.Maximize(bundle.t), cons)
+
+
+def _system_stack(name: str, systems: Any, size: int | None) -> tuple[np.ndarray, np.ndarray]:
+    pairs = list(systems)
+    if not pairs:
+        return np.zeros((0, size or 0, size or 0)), np.zeros((0, size or 0, size or 0))
+    As, Bs = [], []
+    for i, pair in enumerate(pairs):
+        if len(pair) != 2:
+            raise ConfigError(f"{name}[{i}]: expected a pair (A, B), found {len(pair)} items")
+        a = as_matrix(f"{name}[{i}].A", pair[0], square=True)
+        b = as_matrix(f"{name}[{i}].B", pair[1], shape=a.shape)
+        if size is not None and a.shape[0] != size:
+            raise ConfigError(f"{name}[{i}]: expected {size}×{size} matrices, found {a.shape[0]}×{a.shape[0]}")
+        size = a.shape[0]
+        As.append(a)
+        Bs.append(b)
+    return np.stack(As), np.stack(Bs)
+
+
+def certify_polytope(
+    vertices: Any,
+    tau: float,
+    *,
+    method: str = "bessel-legendre",
+    order: int | None = None,
+    epsilon: float = 1e-6,
+    check: Any = (),
+    solvers: tuple[str, ...] = ("CLARABEL",),
+) -> PolytopeResult:
+    r"""One LK certificate for every system in the convex hull of ``vertices``.
+
+    Why it is rigorous: in the Schur form of :func:`stability.lkf.affine_template` every
+    condition :math:`X_c(A, B)` is *affine* in :math:`(A, B)` for fixed decision matrices. If
+    :math:`X_c(A_v, B_v) \preceq -\varepsilon I` at every vertex :math:`v`, then at any convex
+    combination :math:`(A, B) = \sum_v \theta_v (A_v, B_v)`, :math:`\theta_v \ge 0`,
+    :math:`\sum\theta_v = 1`,
+
+    .. math:: X_c(A, B) = \sum_v \theta_v X_c(A_v, B_v) \preceq -\varepsilon I ,
+
+    (a convex combination of matrices :math:`\preceq -\varepsilon I`), and the Schur form with margin
+    :math:`\varepsilon` implies the standard condition with margin :math:`\varepsilon` (see
+    :func:`stability.lkf.derive`). So the same matrices certify every system of the polytope.
+
+    The certificate counts only after NumPy re-checks, whatever the solver said: (1) every
+    affine condition at every vertex, by direct block products (:func:`condition_margins`),
+    and (2) — an independent check of the argument above — every *standard* condition (the
+    ones :func:`certify_lmi` re-checks) at every system of ``check`` (batched
+    :func:`condition_margins_many`), each with margin :math:`\varepsilon (1 - 10^{-3})`.
+
+    Parameters
+    ----------
+    vertices
+        Pairs ``(A, B)`` of equal size (at least one).
+    tau
+        Delay ``> 0``.
+    method, order, epsilon, solvers
+        As in :func:`certify_lmi`.
+    check
+        Pairs ``(A, B)`` (e.g. every network mode in the polytope) re-checked with the
+        returned matrices; a failure there makes the verdict ``"inconclusive"``.
+    """
+    start = time.perf_counter()
+    Av, Bv = _system_stack("vertices", vertices, None)
+    if Av.shape[0] == 0:
+        raise ConfigError("vertices: expected at least one pair (A, B), found none")
+    size = Av.shape[1]
+    Ac, Bc = _system_stack("check", check, size)
+    tau_value = positive_float("tau", tau)
+    eps = positive_float("epsilon", epsilon)
+    key_method, key_order = _normalise_method(method, order)
+    if not solvers:
+        raise ConfigError("solvers: expected at least one solver name, found an empty tuple")
+    verts = list(zip(Av, Bv, strict=True))
+    bundle = _poly_bundle(key_method, key_order, size, len(verts))
+    problem = _poly_load(bundle, verts, tau_value)
+    need = eps * RECHECK_FRACTION
+    result: PolytopeResult | None = None
+    for solver in solvers:
+        solved = _solve(problem, bundle, solver)
+        matrices: dict[str, np.ndarray] = {}
+        vm: list[dict[str, float]] = []
+        cm: dict[str, np.ndarray] = {}
+        if solved.x is not None and np.all(np.isfinite(solved.x)) and solved.x.shape == (bundle.m,):
+            matrices = bundle.compiled.unpack(solved.x, size)
+            vm = [condition_margins(bundle.compiled, a, b, tau_value, matrices) for a, b in verts]
+            if Ac.shape[0]:
+                cm = condition_margins_many(lkf.compiled(key_method, key_order), Ac, Bc, tau_value, matrices)
+        v_fail = [(i, k, x) for i, d in enumerate(vm) for k, x in d.items() if not x >= need]
+        c_fail = {k: int(np.sum(~(v >= need))) for k, v in cm.items() if np.any(~(v >= need))}
+        status = solved.status
+        if status == cp.OPTIMAL and vm and not v_fail and not c_fail:
+            worst = min((float(v.min()) for v in cm.values()), default=math.inf)
+            verdict = CERTIFIED
+            reason = (
+                f"{solved.words}; one set of LK matrices for the polytope of {len(verts)} vertices; NumPy re-check: "
+                f"every Schur-form condition at every vertex and every standard condition at all {Ac.shape[0]} "
+                f"checked systems has margin >= {need:.3e} (smallest at the checked systems {worst:.3e})"
+            )
+        elif status == cp.OPTIMAL and vm and solved.t < eps:
+            verdict = NOT_CERTIFIED
+            reason = (
+                f"common-matrix (polytopic) LMI infeasible at this τ with margin ε={eps:.1e}: best margin "
+                f"t*={solved.t:.3e}; {solved.words}"
+            )
+        elif status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
+            verdict, reason = NOT_CERTIFIED, f"common-matrix (polytopic) LMI infeasible at this τ: {solved.words}"
+        elif status == cp.OPTIMAL and vm:
+            verdict = INCONCLUSIVE
+            reason = (
+                f"{solved.words} with t*={solved.t:.3e}, but the NumPy re-check fails: vertex conditions "
+                f"{[(i, k, f'{x:.3e}') for i, k, x in v_fail]}, checked systems failing per condition {c_fail}"
+            )
+        else:
+            verdict, reason = INCONCLUSIVE, f"{solved.words}" + ("" if vm else "; no usable matrices returned")
+        result = PolytopeResult(
+            verdict=verdict,
+            reason=reason,
+            status=status,
+            matrices=matrices,
+            vertex_margins=tuple(vm),
+            check_margins=cm,
+            margin_required=eps,
+            solve_time=time.perf_counter() - start,
+            method=method,
+            order=key_order,
+            tau=tau_value,
+            optimal_margin=solved.t,
+            solver=solved.solver,
+        )
+        if verdict != INCONCLUSIVE:
+            break
+    return result
+
+
+def max_certified_tau_polytope(
+    vertices: Any,
+    *,
+    method: str = "bessel-legendre",
+    order: int | None = None,
+    epsilon: float = 1e-6,
+    tol: float = 1e-4,
+    tau_hi: float | None = None,
+    upper: float | None = None,
+    check: Any = (),
+) -> PolytopeSearch:
+    """Largest delay :func:`certify_polytope` certifies; the search of :func:`max_certified_tau`.
+
+    ``upper`` (e.g. the smallest exact delay margin over the systems of the polytope) warm-starts
+    the search from above as in :func:`max_certified_tau`.
+    """
+    Av, Bv = _system_stack("vertices", vertices, None)
+    if Av.shape[0] == 0:
+        raise ConfigError("vertices: expected at least one pair (A, B), found none")
+    checks = list(check)
+    tol = positive_float("tol", tol)
+    eps = positive_float("epsilon", epsilon)
+    cap = None if tau_hi is None else positive_float("tau_hi", tau_hi)
+    top = None if upper is None or not math.isfinite(upper) else positive_float("upper", upper)
+    label_order = _normalise_method(method, order)[1]
+    verts = list(zip(Av, Bv, strict=True))
+
+    def run(t: float) -> PolytopeResult:
+        return certify_polytope(verts, t, method=method, order=order, epsilon=eps, check=checks)
+
+    norm = max(np.linalg.norm(a, 2) + np.linalg.norm(b, 2) for a, b in verts)
+    tau_max, iters, results, note = _search(run, method, 1.0 / (1.0 + norm), cap, top, tol)
+    return PolytopeSearch(tau_max, iters, results, tol, method, label_order, note)
