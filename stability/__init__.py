@@ -1,5 +1,12 @@
 """stability: certify networked manipulators under delayed sliding-mode control, with evidence."""
 
+import os as _os
+
+# The work is many small dense eigenproblems and SDPs: multithreaded OpenBLAS makes them ~10x
+# slower on a loaded 2-core machine (measured in benchmarks/spectral.py). A default only: a value
+# the user set wins, and it has no effect once NumPy was imported before this package.
+_os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 from stability.closed_loop import (
     DelaySystem,
     NetworkLoop,

@@ -31,15 +31,15 @@ import matplotlib
 
 matplotlib.use("Agg")  # headless: figures are files, never windows
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from stability import spectral  # noqa: E402
-from stability.certify import Certificate, certify, margin_study, network_parts  # noqa: E402
-from stability.config import Config  # noqa: E402
-from stability.exceptions import ConfigError  # noqa: E402
+from stability import spectral
+from stability.certify import Certificate, certify, margin_study, network_parts
+from stability.config import Config
+from stability.exceptions import ConfigError
 
-__all__ = ["MARKER", "Figure", "ReportResult", "build_report"]
+__all__ = ["MARKER", "Figure", "ReportContent", "ReportResult", "build_report", "compute_report", "write_report"]
 
 MARKER = ".stability-report"
 REGENERATE = "stability report -o reports/paper --force"
@@ -65,6 +65,7 @@ class ReportResult:
     timings: dict[str, float]
     figures: tuple[str, ...]
     data: dict[str, Any] = field(repr=False)
+    content: ReportContent | None = field(default=None, repr=False)
 
 
 def _figure(fig: plt.Figure, name: str, title: str, caption: str) -> Figure:
@@ -251,29 +252,17 @@ def _install(tmp: Path, out: Path) -> None:
 Progress = Callable[[str, float], None]
 
 
-def build_report(
-    cfg: Config,
-    out: str | Path,
-    *,
-    force: bool = False,
-    quick: bool = False,
-    progress: Progress | None = None,
-) -> ReportResult:
-    """Compute and write the stability report of ``cfg`` into ``out``.
+@dataclass(frozen=True)
+class ReportContent:
+    """Everything a report shows, computed and not yet written: its data and its figures."""
 
-    Parameters
-    ----------
-    cfg
-        The validated configuration.
-    out
-        Target directory (created; replaced only if this tool created it, or with ``force``).
-    progress
-        Called as ``progress(part_name, fraction_done)`` while the report is built.
-    """
-    out = Path(out)
-    _check_target(out, force)
-    parent = out.resolve().parent
-    parent.mkdir(parents=True, exist_ok=True)
+    data: dict[str, Any]
+    figures: tuple[Figure, ...]
+    verdict: str
+
+
+def compute_report(cfg: Config, *, quick: bool = False, progress: Progress | None = None) -> ReportContent:
+    """Compute every part of the report of ``cfg`` (model, certificate, exact roots, audit, simulations)."""
     notify: Progress = progress or (lambda name, frac: None)
     timings: dict[str, float] = {}
     data: dict[str, Any] = {"config": cfg.to_dict(), "source": cfg.source, "regenerate": REGENERATE}
@@ -286,15 +275,17 @@ def build_report(
         timings[name] = time.perf_counter() - t0
         return value
 
+    from stability.audit import run_audit
     from stability.model import derive_model
 
     model = step("model", 0.0, lambda: derive_model(cfg.robot))
     checks = step("model checks", 0.05, lambda: model.checks)
+    display = step("model display", 0.08, lambda: {k: model.display(k) for k in ("M", "C", "G")})
     data["model"] = {
         "geometry": cfg.robot.geometry,
-        "M": [[str(e) for e in row] for row in model.display("M").tolist()],
-        "C": [[str(e) for e in row] for row in model.display("C").tolist()],
-        "G": [str(e) for e in model.display("G")],
+        "M": [[str(e) for e in row] for row in display["M"].tolist()],
+        "C": [[str(e) for e in row] for row in display["C"].tolist()],
+        "G": [str(e) for e in display["G"]],
         "checks": checks.as_dict(),
         "bounds": {"m_min": checks.m_min, "m_max": checks.m_max},
     }
@@ -311,37 +302,75 @@ def build_report(
     fig, abscissa = step("abscissa figure", 0.5, lambda: abscissa_figure(cert))
     figures.append(fig)
     data["abscissa"] = abscissa
-    from stability.audit import run_audit
-
     audit = step("proof audit", 0.52, lambda: run_audit(cfg))
     data["audit"] = audit.to_dict()
     timings.update(simulation_sections(cfg, data, figures, notify, quick=quick))
-
-    notify("writing", 0.95)
     data["timings"] = timings
     data["figures"] = [{"name": f.name, "title": f.title, "caption": f.caption} for f in figures]
-    page = render_html(data, figures)
+    return ReportContent(data=data, figures=tuple(figures), verdict=cert.verdict)
+
+
+def write_report(content: ReportContent, out: str | Path, *, force: bool = False) -> Path:
+    """Write ``content`` to ``out`` through a temporary sibling directory renamed at the end."""
+    out = Path(out)
+    _check_target(out, force)
+    parent = out.resolve().parent
+    parent.mkdir(parents=True, exist_ok=True)
+    page = render_html(content.data, list(content.figures))
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=parent))
     tmp.chmod(0o755)  # mkdtemp makes it private; a report is meant to be read
     try:
         (tmp / "figures").mkdir()
-        for f in figures:
+        for f in content.figures:
             (tmp / "figures" / f"{f.name}.png").write_bytes(f.png)
             (tmp / "figures" / f"{f.name}.svg").write_bytes(f.svg)
-        (tmp / "report.json").write_text(json.dumps(_json_ready(data), indent=2, ensure_ascii=False) + "\n")
+        (tmp / "report.json").write_text(json.dumps(_json_ready(content.data), indent=2, ensure_ascii=False) + "\n")
         (tmp / "report.html").write_text(page, encoding="utf-8")
         (tmp / MARKER).write_text("written by `stability report`; safe to replace with a new report\n")
         _install(tmp, out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    notify("done", 1.0)
+    return out
+
+
+def build_report(
+    cfg: Config,
+    out: str | Path,
+    *,
+    force: bool = False,
+    quick: bool = False,
+    progress: Progress | None = None,
+) -> ReportResult:
+    """Compute and write the stability report of ``cfg`` into ``out``.
+
+    Parameters
+    ----------
+    cfg
+        The validated configuration.
+    out
+        Target directory (created; replaced only if this tool created it, or with ``force``).
+    force
+        Replace a directory this tool did not create.
+    quick
+        Shorter simulations (a first look); the report says so.
+    progress
+        Called as ``progress(part_name, fraction_done)`` while the report is built.
+    """
+    _check_target(Path(out), force)  # refuse before spending a minute computing
+    content = compute_report(cfg, quick=quick, progress=progress)
+    if progress is not None:
+        progress("writing", 0.97)
+    directory = write_report(content, out, force=force)
+    if progress is not None:
+        progress("done", 1.0)
     return ReportResult(
-        directory=out,
-        verdict=cert.verdict,
-        timings=timings,
-        figures=tuple(f.name for f in figures),
-        data=data,
+        directory=directory,
+        verdict=content.verdict,
+        timings=content.data["timings"],
+        figures=tuple(f.name for f in content.figures),
+        data=content.data,
+        content=content,
     )
 
 
@@ -432,8 +461,10 @@ def _audit_html(audit: dict[str, Any]) -> list[str]:
     for c in audit.get("claims", []):
         v = str(c.get("verdict", ""))
         cls = "holds" if v == "holds" else "fails" if v == "fails" else "other"
+        corr = c.get("correction")
+        corr_txt = "" if not corr else f"{corr.get('claim', '')} ({corr.get('verdict', '')})" if isinstance(corr, dict) else str(corr)
         rows.append([_esc(c.get("equation", c.get("id", ""))), _esc(c.get("claim", "")), f"<span class='{cls}'>{_esc(v)}</span>",
-                     _esc(c.get("correction") or "")])
+                     _esc(corr_txt)])
     out = ["<h2>Proof audit</h2>", "<p>Every numbered equation of the paper's §2–§4 checked by computation from the "
            "definitions before it.</p>", _table(["equation", "claim (as printed)", "verdict", "correction"], rows, raw=True)]
     if audit.get("lmi"):
@@ -442,14 +473,36 @@ def _audit_html(audit: dict[str, Any]) -> list[str]:
     return out
 
 
+def _metric_row(name: str, met: dict[str, Any] | None) -> list[str]:
+    if met is None:
+        return [name] + ["-"] * 6
+
+    def mean(key: str) -> str:
+        arr = np.asarray(met[key], dtype=float)
+        return ", ".join(f"{v:.3g}" for v in (arr.mean(axis=0) if arr.ndim == 2 else arr))
+
+    return [name, mean("tracking_rms"), mean("mean_tracking"), mean("sync_rms"), mean("torque_rms"),
+            f"{np.mean(met['chattering_tv']):.3g}", f"{np.mean(met['chattering_hf']):.3g}"]
+
+
 def _simulation_html(sim: dict[str, Any]) -> list[str]:
-    out = []
-    for name, block in sim.items():
-        if isinstance(block, dict) and "metrics" in block:
-            met = block["metrics"]
-            rows = [[k, _esc(json.dumps(_json_ready(v)))] for k, v in met.items()]
-            out.append(f"<h3>{_esc(name)}</h3>" + _table(["metric", "value"], rows))
-    return out
+    rows = []
+    if "configured run" in sim:
+        rows.append(_metric_row("configured run", sim["configured run"]["metrics"]))
+    for kind in ("smc", "sosmc"):
+        if kind in sim.get("chattering", {}):
+            rows.append(_metric_row(f"controller {kind.upper()}", sim["chattering"][kind]))
+    for proto, block in sim.get("protocols", {}).items():
+        rows.append(_metric_row(f"protocol {proto}", block.get("metrics")))
+    noise = sim.get("noise", {})
+    for level, met in zip(noise.get("levels", []), noise.get("metrics", []), strict=False):
+        rows.append(_metric_row(f"noise d = {100 * level:g} %", met))
+    window = sim.get("configured run", {}).get("metrics", {}) or {}
+    note = (f"Simulated {sim['duration']:g} s per run" + (" (quick mode: shortened runs)" if sim.get("quick") else "")
+            + (f"; metrics over the last {window.get('window', 0):g} s" if window else "") + ". Per joint values are network means.")
+    header = ["run", "tracking RMS (rad)", "mean η offset (rad)", "sync RMS (rad)", "torque RMS (N·m)",
+              "torque TV (N·m/s)", "power > 10 Hz"]
+    return [f"<p>{_esc(note)}</p>", _table(header, rows)]
 
 
 # --------------------------------------------------------------------------------------------
@@ -495,8 +548,8 @@ def _trajectory_figures(run: Any, cfg: Config) -> list[Figure]:
             )
         else:
             caption = (
-                f"Velocities of the robots against the desired velocity (dashed), same run. "
-                f"Velocity synchronisation is what the paper's Fig. 10 shows."
+                "Velocities of the robots against the desired velocity (dashed), same run. "
+                "Velocity synchronisation is what the paper's Fig. 10 shows."
             )
         figs.append(_figure(fig, name, title, caption))
     return figs
