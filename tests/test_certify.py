@@ -96,3 +96,18 @@ def test_to_dict_has_the_documented_keys(cfg) -> None:
                 "rightmost_root", "matrices", "min_eigenvalues", "solve_time"):
         assert key in d
     assert d["verdict"] == CERTIFIED
+
+
+def test_polytope_route_agrees_with_per_mode(cfg) -> None:
+    ring = cfg.with_overrides(network={"graph": "ring", "robots": 8})
+    a = certify(ring, protocol="symmetric", route="polytope", method="jensen")
+    b = certify(ring, protocol="symmetric", route="modes", method="jensen")
+    assert a.verdict == b.verdict == CERTIFIED
+    assert any("polytopic" in p.lmi.reason for p in a.parts)
+    # every mode certified by matrices that pass its own re-check
+    for p in a.parts:
+        assert min(p.lmi.min_eigenvalues.values()) >= p.lmi.margin_required * lmi.RECHECK_FRACTION
+    # the cover can only be as good as the worst mode, never better than the exact margin
+    assert a.tau_max_lmi <= b.tau_max_lmi * (1 + 1e-3)
+    assert a.tau_max_lmi <= a.tau_exact
+    assert a.tau_max_lmi >= 0.9 * b.tau_max_lmi  # measured ≈ equal: the cover splits until it fits

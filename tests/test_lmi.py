@@ -204,3 +204,81 @@ def test_input_validation():
         lmi.certify_lmi(A2, B2, 1.0, method="jensen", order=2)
     with pytest.raises(ConfigError, match="A"):
         lmi.certify_lmi([[np.nan]], [[1.0]], 1.0)
+
+
+# --------------------------------------------------------------------------- Schur form, polytope, warm start
+
+
+def _mode(k1: float, lam: float = 2.25) -> tuple[np.ndarray, np.ndarray]:
+    # the symmetric protocol's mode system (stability.closed_loop.assemble with k0 = 0)
+    return np.array([[-lam, -lam], [0.0, 0.0]]), np.array([[-k1, 0.0], [k1, 0.0]])
+
+
+@pytest.mark.parametrize("order", [0, 2])
+def test_schur_form_is_affine_and_equivalent(order):
+    std, aff = lkf.compiled("bessel-legendre", order), lkf.compiled_affine("bessel-legendre", order)
+    assert std.system_degree() == 2 and aff.system_degree() == 1
+    rng = np.random.default_rng(3)
+    a, b = rng.standard_normal((2, 3, 3))
+    mats = {}
+    for spec in std.template.decision:
+        m = rng.standard_normal(spec.shape(3))
+        mats[spec.name] = m @ m.T + 0.1 * np.eye(m.shape[0])
+    xs = std.evaluate({"A": a, "B": b}, {"tau": 0.7}, mats)["derivative"]
+    xa = aff.evaluate({"A": a, "B": b}, {"tau": 0.7}, mats)["derivative"]
+    k = xs.shape[0]
+    schur = xa[:k, :k] - xa[:k, k:] @ np.linalg.solve(xa[k:, k:], xa[k:, :k])
+    # entries O(10) built from a few products: round-off ~1e-14
+    np.testing.assert_allclose(schur, xs, atol=1e-11)
+    # affine: the midpoint value is the mean of the end values
+    a2, b2 = rng.standard_normal((2, 3, 3))
+    mid = aff.evaluate({"A": (a + a2) / 2, "B": (b + b2) / 2}, {"tau": 0.7}, mats)["derivative"]
+    end = aff.evaluate({"A": a2, "B": b2}, {"tau": 0.7}, mats)["derivative"]
+    np.testing.assert_allclose(mid, (xa + end) / 2, atol=1e-11)
+
+
+def test_batched_margins_match_one_by_one():
+    r = lmi.certify_lmi(A2, B2, 4.0, method="wirtinger")
+    rng = np.random.default_rng(5)
+    As = A2 + 0.1 * rng.standard_normal((4, 2, 2))
+    Bs = B2 + 0.1 * rng.standard_normal((4, 2, 2))
+    many = lmi.condition_margins_many(r, As, Bs, 4.0, r.matrices)
+    for i in range(4):
+        one = lmi.condition_margins(r, As[i], Bs[i], 4.0, r.matrices)
+        # same products, batched: eigenvalues agree to round-off
+        np.testing.assert_allclose([many[k][i] for k in one], list(one.values()), atol=1e-12)
+
+
+def test_polytope_certifies_every_mode_and_fails_beyond_the_worst_margin():
+    ks = np.linspace(0.3, 3.2, 9)
+    systems = [_mode(k) for k in ks]
+    r = lmi.certify_polytope([systems[0], systems[-1]], 0.2, method="jensen", check=systems)
+    assert r.certified, r.reason
+    need = r.margin_required * lmi.RECHECK_FRACTION
+    for i, (a, b) in enumerate(systems):
+        # independent re-check with the one-system function
+        m = lmi.condition_margins(lkf.bessel_legendre(0), a, b, 0.2, r.matrices)
+        assert min(m.values()) >= need
+        np.testing.assert_allclose(list(r.system_margins(i).values()), list(m.values()), atol=1e-12)
+    # worst mode k1 = 3.2 has exact margin π/6.4 ≈ 0.49: nothing may certify beyond it
+    bad = lmi.certify_polytope([systems[0], systems[-1]], 0.5, method="jensen", check=systems)
+    assert bad.verdict != lmi.CERTIFIED
+
+
+def test_polytope_recheck_catches_a_system_outside(monkeypatch):
+    inside = [_mode(0.3), _mode(1.0)]
+    outside = _mode(30.0)  # exact margin π/60 < 0.2: unstable at τ = 0.2
+    r = lmi.certify_polytope(inside, 0.2, method="jensen", check=[*inside, outside])
+    assert r.verdict == lmi.INCONCLUSIVE
+    assert np.any(r.check_margins["derivative"] < 0)
+
+
+def test_warm_start_never_exceeds_upper_and_matches_cold():
+    a, b = _mode(2.4)
+    exact = math.pi / (2 * 2.4)
+    warm = lmi.max_certified_tau(a, b, method="wirtinger", upper=exact)
+    cold = lmi.max_certified_tau(a, b, method="wirtinger")
+    assert warm.results[0].certified and warm.tau_max < exact
+    # both are certified ends; the warm search brackets the same bound from above (within 2 tol)
+    assert warm.tau_max >= cold.tau_max - 2 * warm.tol
+    assert warm.iterations < cold.iterations
