@@ -136,6 +136,7 @@ def lmi_routes(graph: str, p: int, tau: float) -> None:
             err = f"{type(exc).__name__}: {exc}"
     per = (time.perf_counter() - t0) / max(1, len(sample))
     upper = math.pi / (2 * max(abs(m.k1) for m in delayed))  # worst mode's margin (closed form, for the search only)
+    tau = min(tau, 0.5 * upper)  # certify below the worst margin (complete graphs: margin shrinks like 1/p)
     line = (f"  {graph:<8} p={p:<5} {len(delayed)} delayed modes (modal split {t_modes:.2f} s); exact delay_margin "
             f"{1e3 * per:.0f} ms/mode -> ~{per * len(delayed):.1f} s for all" + (f"; {fails}/{len(sample)} sampled "
             f"modes FAILED ({err[:80]})" if fails else ""))
@@ -152,13 +153,17 @@ def lmi_routes(graph: str, p: int, tau: float) -> None:
     t_pm = (time.perf_counter() - t0) / len(some) * len(delayed)
     peak_pm = tracemalloc.get_traced_memory()[1] / 1e6
     tracemalloc.stop()
-    print(f"    per-mode LMI: {ok}/{len(some)} certified; ~{t_pm:.1f} s for all {len(delayed)} "
+    print(f"    per-mode LMI at tau={tau:.4g}: {ok}/{len(some)} certified; ~{t_pm:.1f} s for all {len(delayed)} "
           f"({'measured' if len(some) == len(delayed) else 'extrapolated from 40'}), peak {peak_pm:.0f} MB")
     tracemalloc.start()
     t0 = time.perf_counter()
     tmin = math.inf
     cert = True
-    for group in _segment_groups(modes, 2):
+    groups = _segment_groups(modes, 2)
+    if not groups:
+        print("    polytopic cover: not used (at most one distinct delayed mode per joint)")
+        return
+    for group in groups:
         res = _cover_group(group, tau, "bessel-legendre", 3, 1e-6, 1e-4, upper)
         tmin = min(tmin, min(t for _, t in res.values()))
         cert = cert and all(r is not None and r.certified for r, _ in res.values())
