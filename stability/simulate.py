@@ -45,10 +45,18 @@ Numerics
   :math:`(+,-,+,-)` and :math:`s_{k+1} = s_k` exactly, so the switch cancels inside the step and
   the grid torque shows no chattering at all. ``tanh`` switching is smooth and is not held (RK4
   keeps order 4).
-* Backends: ``jit`` (the RK4 step compiled by CasADi's JIT with the system C compiler, ``-O2
-  -ffp-contract=off``: no fast-math, no ``-march=native``, no FMA contraction, so results are bit
-  for bit those of the virtual machine), ``vm`` (CasADi's SX virtual machine), ``numpy`` (an
-  independent plain NumPy implementation of the same equations, step by step, for checking).
+* Backends: ``jit`` (each chunk, the ``mapaccum`` of the RK4 step, compiled by CasADi's JIT with
+  the system C compiler, ``-O2 -ffp-contract=off -fno-fast-math``: no ``-march=native``, no FMA
+  contraction, so results are bit for bit those of the virtual machine; tested), ``vm`` (CasADi's
+  SX virtual machine), ``numpy`` (an independent plain NumPy implementation of the same
+  equations, step by step, model from ``sympy.lambdify``, for checking). ``auto`` uses ``jit``
+  when a C compiler is on PATH and compiles, else ``vm``; :attr:`SimulationResult.backend` says
+  which ran. Noise-free runs drop the products by the (unit) noise factors, which lets CasADi's
+  CSE share the controller's and the plant's model terms when the model is exact.
+* Known maths the simulation reproduces (see :func:`predicted_common_offset`): with an exact model
+  the ``paper`` and ``compensated`` laws leave the network-mean tracking error at a non-zero
+  offset (a characteristic root at :math:`s = 0` for every :math:`\tau > 0`); ``symmetric`` keeps
+  :math:`\sum_i z_i \equiv 0` and :math:`\eta \to 0`.
 * Step refusal: explicit RK4 is stable on the real axis for :math:`|h\lambda| \lesssim 2.78`; the run
   refuses :math:`h\rho > 2.5`, :math:`\rho` the largest eigenvalue modulus of the nominal linearised
   loop per joint: the sliding block :math:`\Phi` (with the boundary-layer gain
