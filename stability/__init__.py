@@ -18,7 +18,9 @@ from stability.closed_loop import (
 from stability.config import Config, default_config_text, load_config, parse_config
 from stability.exceptions import ComputationError, ConfigError, DimensionError, StabilityError
 from stability.model import ManipulatorModel, derive_model
+from stability.metrics import Metrics, compute_metrics
 from stability.network import laplacian, modal_systems
+from stability.simulate import SimulationResult, simulate, simulate_batch
 
 __all__ = [
     "ComputationError",
@@ -27,9 +29,12 @@ __all__ = [
     "DelaySystem",
     "DimensionError",
     "ManipulatorModel",
+    "Metrics",
     "NetworkLoop",
+    "SimulationResult",
     "SlidingSubsystem",
     "StabilityError",
+    "compute_metrics",
     "default_config_text",
     "derive_model",
     "laplacian",
@@ -38,6 +43,8 @@ __all__ = [
     "network_loop",
     "parse_config",
     "protocol_coefficients",
+    "simulate",
+    "simulate_batch",
     "sliding_subsystem",
 ]
 

@@ -170,6 +170,27 @@ def _build_parser() -> argparse.ArgumentParser:
     _add_common(p)
 
     p = sub.add_parser(
+        "simulate",
+        help="CasADi run of the nonlinear network and its metrics",
+        formatter_class=raw,
+        epilog=(
+            "examples:\n"
+            "  stability simulate --duration 5                         # the paper's configuration\n"
+            "  stability simulate --protocol symmetric --noise 0.1 --seed 3 -o out/run1\n"
+            "  stability simulate --controller smc --json | python -m json.tool"
+        ),
+    )
+    _add_common(p)
+    p.add_argument("--protocol", choices=("paper", "compensated", "symmetric"), help="coupling law")
+    p.add_argument("--controller", choices=("sosmc", "smc"), help="SOSMC (default) or classical SMC")
+    p.add_argument("--noise", type=_nonneg_float("--noise"), help="measurement noise level d (x_m = x(1 + b), |b| <= d)")
+    p.add_argument("--seed", type=int, help="noise seed (whole number >= 0)")
+    p.add_argument("--duration", type=_nonneg_float("--duration"), help="simulated time (s)")
+    p.add_argument("--backend", choices=("auto", "jit", "vm", "numpy"), default="auto", help="integrator backend")
+    p.add_argument("-o", "--output", type=Path, help="directory for trajectories (.npz) and metrics (.json)")
+    p.add_argument("--no-check", action="store_true", help="skip the comparison with the certificate")
+
+    p = sub.add_parser(
         "config",
         help="print the built-in paper configuration (TOML) to copy and edit",
         formatter_class=raw,
@@ -401,8 +422,94 @@ def _cmd_audit(args: argparse.Namespace) -> int:
     return 0 if report.all_hold else 1
 
 
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from stability.simulate import simulate
+
+    cfg = _load(args)
+    if args.seed is not None and args.seed < 0:
+        raise ConfigError(f"--seed: expected a whole number >= 0, found {args.seed}")
+    if args.duration is not None and args.duration <= 0:
+        raise ConfigError(f"--duration: expected a number > 0, found {args.duration:g}")
+    if args.output is not None and args.output.exists() and not args.output.is_dir():
+        raise ConfigError(f"-o: expected a directory, found a file at {args.output}")
+    if args.protocol is not None:
+        cfg = cfg.with_overrides(coupling={"protocol": args.protocol})
+    if args.controller is not None:
+        cfg = cfg.with_overrides(controller={"kind": args.controller})
+    if args.duration is not None:  # through the config, so the metrics window follows (last 40 %)
+        cfg = cfg.with_overrides(simulation={"duration": args.duration})
+    kwargs = {"noise": args.noise, "seed": args.seed, "backend": args.backend}
+    if sys.stderr.isatty():
+        from rich.progress import Progress
+
+        with Progress(transient=True) as bar:
+            task = bar.add_task("simulating", total=1.0)
+            run = simulate(cfg, progress=lambda f: bar.update(task, completed=f), **kwargs)
+    else:
+        run = simulate(cfg, **kwargs)
+    out: dict[str, Any] = {
+        "protocol": run.protocol,
+        "controller": run.controller,
+        "tau": run.delay,
+        "step": run.step,
+        "duration": run.duration,
+        "noise": run.noise,
+        "seed": run.seed,
+        "backend": run.backend,
+        "wall_time": run.wall_time,
+        "compile_time": run.compile_time,
+        "real_time_factor": run.real_time_factor,
+        "metrics": run.metrics.to_dict() if run.metrics is not None else None,
+    }
+    contradicted = False
+    if not args.no_check:
+        from stability.certify import certify
+        from stability.verification import check_run
+
+        cert = certify(cfg)
+        checks = check_run(cfg, run, cert)
+        out["certificate"] = {"verdict": cert.verdict, "reason": cert.reason}
+        out["checks"] = [c.to_dict() for c in checks]
+        contradicted = any(c.status == "contradicted" for c in checks)
+    if args.output is not None:
+        args.output.mkdir(parents=True, exist_ok=True)
+        npz = run.save_npz(args.output / "trajectories.npz")
+        (args.output / "metrics.json").write_text(json.dumps(out, indent=2, default=_json_default) + "\n")
+        out["files"] = [str(npz), str(args.output / "metrics.json")]
+    if args.json:
+        _print_json(out)
+    else:
+        _print_simulation(out)
+    if contradicted:
+        print("error: the run CONTRADICTS its certificate (see the checks above)", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _print_simulation(d: dict[str, Any]) -> None:
+    m = d["metrics"]
+    print(f"{d['controller'].upper()}, {d['protocol']} protocol, τ = {d['tau']:g} s, {d['duration']:g} s at step "
+          f"{d['step']:g} s, noise {d['noise']:g} (seed {d['seed']}); backend {d['backend']}, "
+          f"{d['real_time_factor']:.0f}x real time")
+    if m is not None:
+        print(f"metrics over the last {m['window']:g} s (rows: robots, columns: joints):")
+        for key, unit in (("tracking_rms", "rad"), ("tracking_max", "rad"), ("torque_rms", "N·m"),
+                          ("chattering_tv", "N·m/s"), ("chattering_hf", "share")):
+            rows = "; ".join(", ".join(f"{v:.4g}" for v in row) for row in m[key])
+            print(f"  {key:<14} [{unit}] {rows}")
+        print(f"  {'sync_rms':<14} [rad] " + ", ".join(f"{v:.4g}" for v in m["sync_rms"]))
+        print(f"  {'mean_tracking':<14} [rad] " + ", ".join(f"{v:+.4g}" for v in m["mean_tracking"]))
+    if "checks" in d:
+        print(f"certificate: {d['certificate']['verdict']} — {d['certificate']['reason']}")
+        for c in d["checks"]:
+            print(f"  {c['status'].upper():<15} {c['name']}: {c['detail']}")
+    for f in d.get("files", []):
+        print(f"wrote {f}")
+
+
 _COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "audit": _cmd_audit,
+    "simulate": _cmd_simulate,
     "certify": _cmd_certify,
     "report": _cmd_report,
     "config": _cmd_config,

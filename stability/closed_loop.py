@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cache
+from typing import Any
 
 import numpy as np
 import sympy as sp
@@ -168,6 +169,19 @@ class NetworkLoop:
         return assemble(K0, K1, self.lam[k], reduce=reduce)
 
 
+@cache
+def _coefficient_functions() -> tuple[Any, Any, Any]:
+    """Coefficients of η, z and ξ in the derived η̇, as functions of λ (derived once, symbolically)."""
+    eta, z, xi, _s, lam = sp.symbols("eta z xi s lambda", real=True)
+    e = error_dynamics()["eta_dot"]
+    return tuple(sp.lambdify(lam, e.coeff(v)) for v in (eta, z, xi))  # type: ignore[return-value]
+
+
+def _eta_dot_coefficients(lam: float) -> tuple[float, float, float]:
+    f_eta, f_z, f_xi = _coefficient_functions()
+    return float(f_eta(lam)), float(f_z(lam)), float(f_xi(lam))
+
+
 def assemble(K0: np.ndarray, K1: np.ndarray, lam: float, *, reduce: bool = True) -> DelaySystem:
     r"""Block system in :math:`x = (\eta, z)` from :math:`\xi = K_0\eta + K_1\eta(t-\tau)`.
 
@@ -179,11 +193,7 @@ def assemble(K0: np.ndarray, K1: np.ndarray, lam: float, *, reduce: bool = True)
     :math:`z(0) = 0`, so :math:`w^T z \equiv 0` exactly and those states carry no dynamics (e.g. the
     common mode of :math:`z` under the ``symmetric`` protocol).
     """
-    eta, z, xi, _s, lam_sym = sp.symbols("eta z xi s lambda", real=True)
-    dyn = error_dynamics()
-    c_eta = float(dyn["eta_dot"].coeff(eta).subs(lam_sym, lam))
-    c_z = float(dyn["eta_dot"].coeff(z).subs(lam_sym, lam))
-    c_xi = float(dyn["eta_dot"].coeff(xi))
+    c_eta, c_z, c_xi = _eta_dot_coefficients(lam)
     m = K0.shape[0]
     eye = np.eye(m)
     U = eye

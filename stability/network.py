@@ -73,19 +73,22 @@ def modal_systems(loop: NetworkLoop, tol: float = 1e-9) -> list[Mode] | None:
     off = max(np.max(np.abs(d0 - np.diag(np.diag(d0)))), np.max(np.abs(d1 - np.diag(np.diag(d1)))))
     if off > 1e-8 * scale:
         return None
-    pairs: list[tuple[float, float, int]] = []
+    # Group equal (k0, k1) pairs: round to the tolerance grid, then merge neighbours on the grid.
+    pairs: dict[tuple[int, int], list[float]] = {}
+    step = tol * scale
     for a, b in zip(np.diag(d0), np.diag(d1), strict=True):
-        a = 0.0 if abs(a) <= tol * scale else float(a)
-        b = 0.0 if abs(b) <= tol * scale else float(b)
-        for idx, (pa, pb, count) in enumerate(pairs):
-            if abs(pa - a) <= tol * scale and abs(pb - b) <= tol * scale:
-                pairs[idx] = (pa, pb, count + 1)
-                break
+        a = 0.0 if abs(a) <= step else float(a)
+        b = 0.0 if abs(b) <= step else float(b)
+        key = (round(a / step), round(b / step))
+        hit = next((k for k in ((key[0] + i, key[1] + j) for i in (-1, 0, 1) for j in (-1, 0, 1)) if k in pairs), None)
+        if hit is None:
+            pairs[key] = [a, b, 1]
         else:
-            pairs.append((a, b, 1))
+            pairs[hit][2] += 1
     modes = []
     for joint, (lam, l0) in enumerate(zip(loop.lam, loop.lambda0, strict=True)):
-        for a, b, count in pairs:
+        for a, b, count in pairs.values():
+            count = int(count)
             system = assemble(np.array([[l0 * a]]), np.array([[l0 * b]]), lam)
             modes.append(Mode(joint=joint, k0=l0 * a, k1=l0 * b, multiplicity=count, system=system))
     return modes
