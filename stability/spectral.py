@@ -66,6 +66,7 @@ _RESIDUAL_TOL = 1e-11  # relative smallest singular value of Delta accepted as "
 _RANK_RTOL = 1e-9  # relative tolerance on singular values of A + B for the structural zeros
 _AXIS_RTOL = 1e-9  # |Re s| below this (times the problem scale) counts as "on the axis"
 _MAX_EVENTS = 20000
+_EXP_CUT = -600.0  # exp(-mu) is evaluated directly only for Re mu >= this (overflow at -709)
 
 
 # --------------------------------------------------------------------------------------------
@@ -273,43 +274,123 @@ def _generator(At: np.ndarray, Bt: np.ndarray, N: int) -> np.ndarray:
     return G
 
 
-def _newton(At: np.ndarray, Bt: np.ndarray, mu0: complex) -> tuple[complex, bool]:
-    r"""Polish a root of :math:`\det(\mu I - \tilde A - \tilde B e^{-\mu})` (delay normalised to 1).
+def _scaled_pencil(At: np.ndarray, Bt: np.ndarray, mu: np.ndarray) -> tuple[np.ndarray, ...]:
+    r"""Overflow-free :math:`\Delta`, :math:`\Delta'`, :math:`\Delta''` for a vector of :math:`\mu`, up to a common factor.
+
+    For :math:`\operatorname{Re}\mu \ge 0` the factor is 1 (:math:`|e^{-\mu}| \le 1`); for
+    :math:`\operatorname{Re}\mu < 0` everything is multiplied by :math:`w = e^{\mu}`
+    (:math:`|w| < 1`): :math:`w\Delta = w(\mu I - \tilde A) - \tilde B`, :math:`w\Delta' = wI + \tilde B`,
+    :math:`w\Delta'' = -\tilde B`.  The ratios :math:`\Delta^{-1}\Delta'`, :math:`\Delta^{-1}\Delta''` and
+    the roots are unchanged, and nothing overflows however far left :math:`\mu` lies (``exp(-mu)``
+    overflows for :math:`\operatorname{Re}\mu < -709`).  Returns the three stacks and the factor.
+    """
+    n = At.shape[0]
+    mu = np.asarray(mu, dtype=complex)
+    left = mu.real < 0.0
+    with np.errstate(over="ignore", under="ignore"):
+        e = np.where(left, 1.0, np.exp(np.where(left, 0.0, -mu)))  # e^{-mu} on the right, 1 on the left
+        w = np.where(left, np.exp(np.where(left, mu, 0.0)), 1.0)  # e^{mu} on the left, 1 on the right
+    eye = np.eye(n)
+    D = w[:, None, None] * (mu[:, None, None] * eye - At) - e[:, None, None] * Bt
+    D1 = w[:, None, None] * eye + e[:, None, None] * Bt
+    D2 = -e[:, None, None] * np.broadcast_to(Bt, D.shape)
+    return D, D1, D2, w
+
+
+def _residuals(
+    A: np.ndarray, B: np.ndarray, s: np.ndarray, tau: float, nA: float, nB: float, c: float
+) -> tuple[np.ndarray, np.ndarray]:
+    r"""Absolute :math:`\sigma_{\min}(\Delta(s))`, :math:`\Delta(s) = sI - A - Be^{-s\tau}`, and a relative residual.
+
+    Relative: :math:`\sigma_{\min}(\Delta)/(|s| + c\,n_A + n_B|e^{-s\tau}|)` with the weights given by
+    the caller.  Where :math:`e^{-s\tau}` could overflow (:math:`\operatorname{Re}s\tau < -600`) both
+    are computed on :math:`w\Delta`, :math:`w = e^{s\tau}` (numerator and denominator times
+    :math:`|w|`); the absolute value is then ``inf`` if it overflows.  Non-finite ``s`` gives ``inf``.
+    """
+    s = np.asarray(s, dtype=complex).ravel()
+    n = A.shape[0]
+    res = np.full(s.size, np.inf)
+    rel = np.full(s.size, np.inf)
+    ok = np.isfinite(s)
+    if np.any(ok):
+        m = s[ok]
+        left = (m * tau).real < _EXP_CUT
+        with np.errstate(over="ignore", under="ignore", divide="ignore", invalid="ignore"):
+            e = np.where(left, 1.0, np.exp(-np.where(left, 0.0, m) * tau))
+            w = np.where(left, np.exp(np.where(left, m, 0.0) * tau), 1.0)
+            D = w[:, None, None] * (m[:, None, None] * np.eye(n) - A) - e[:, None, None] * B
+            sv = np.linalg.svd(D, compute_uv=False)[:, -1]
+            aw = np.abs(w)
+            res[ok] = sv / aw
+            rel[ok] = sv / (aw * (np.abs(m) + c * nA) + nB * np.abs(e))
+    res[~np.isfinite(res)] = np.inf
+    rel[~np.isfinite(rel)] = np.inf
+    return res, rel
+
+
+def _newton_many(At: np.ndarray, Bt: np.ndarray, mu0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    r"""Polish roots of :math:`\det(\mu I - \tilde A - \tilde B e^{-\mu})` (delay normalised to 1), vectorised.
 
     Newton on :math:`u = f/f'` (Schröder's modification) with :math:`f = \det\Delta`:
     :math:`h = f'/f = \operatorname{tr}(\Delta^{-1}\Delta')`,
     :math:`h' = \operatorname{tr}(\Delta^{-1}\Delta'') - \operatorname{tr}((\Delta^{-1}\Delta')^2)`,
     step :math:`\mu \leftarrow \mu + h/h'`.  It converges quadratically also at semisimple repeated
-    roots (repeated Laplacian eigenvalues), where plain Newton on :math:`\det` is only linear.
+    roots (repeated Laplacian eigenvalues), where plain Newton on :math:`\det` is only linear.  The
+    ratios come from the overflow-free scaled pencil (:func:`_scaled_pencil`).  Returns the
+    iterates and a convergence flag per start.
     """
     n = At.shape[0]
-    eye = np.eye(n)
-    mu = complex(mu0)
+    mu = np.array(mu0, dtype=complex).ravel()
+    done = np.zeros(mu.size, dtype=bool)
+    conv = np.zeros(mu.size, dtype=bool)
+    last = np.full(mu.size, np.inf)
     scale = 1.0 + float(np.linalg.norm(At, 2) + np.linalg.norm(Bt, 2))
-    last_step = math.inf
+    done |= ~np.isfinite(mu)
     for _ in range(_NEWTON_MAXIT):
-        e = np.exp(-mu)
-        Dm = mu * eye - At - Bt * e
-        rhs = np.hstack([eye + Bt * e, -Bt * e])
+        act = np.flatnonzero(~done)
+        if act.size == 0:
+            break
+        m = mu[act]
+        D, D1, D2, _ = _scaled_pencil(At, Bt, m)
+        rhs = np.concatenate([D1, D2], axis=2)
         with np.errstate(all="ignore"):
             try:
-                sol = np.linalg.solve(Dm, rhs)
+                sol = np.linalg.solve(D, rhs)
+                singular = np.zeros(act.size, dtype=bool)
             except np.linalg.LinAlgError:
-                return mu, True  # exactly singular: mu is a root to working precision
-            X, Y = sol[:, :n], sol[:, n:]
-            h = np.trace(X)
-            dh = np.trace(Y) - np.sum(X * X.T)
+                sol = np.empty_like(rhs)
+                singular = np.zeros(act.size, dtype=bool)
+                for i in range(act.size):
+                    try:
+                        sol[i] = np.linalg.solve(D[i], rhs[i])
+                    except np.linalg.LinAlgError:
+                        singular[i] = True
+                        sol[i] = 0.0
+            X, Y = sol[:, :, :n], sol[:, :, n:]
+            h = np.trace(X, axis1=1, axis2=2)
+            dh = np.trace(Y, axis1=1, axis2=2) - np.sum(X * np.swapaxes(X, 1, 2), axis=(1, 2))
             step = h / dh
-        if not np.isfinite(step):
-            return mu, True
-        mu_new = mu + step
-        tol = 4e-16 * max(1.0, abs(mu), scale)
-        if abs(step) <= tol or (abs(step) <= 1e-9 * max(1.0, abs(mu)) and abs(step) >= 0.5 * last_step):
-            # stagnation at rounding level: the root is as accurate as double precision allows
-            return mu_new if abs(step) <= tol else mu, True
-        last_step = abs(step)
-        mu = mu_new
-    return mu, False
+        # exactly singular: mu is a root to working precision; non-finite step: at a root as well
+        stop = singular | ~np.isfinite(step)
+        step = np.where(stop, 0.0, step)
+        a_step = np.abs(step)
+        tol = 4e-16 * np.maximum(np.maximum(1.0, np.abs(m)), scale)
+        tiny = a_step <= tol
+        stall = (a_step <= 1e-9 * np.maximum(1.0, np.abs(m))) & (a_step >= 0.5 * last[act])
+        # stagnation at rounding level: the root is as accurate as double precision allows
+        fin = stop | tiny | stall
+        new = np.where(fin & ~tiny, m, m + step)
+        mu[act] = new
+        conv[act[fin]] = True
+        done[act[fin]] = True
+        last[act] = a_step
+    return mu, conv
+
+
+def _newton(At: np.ndarray, Bt: np.ndarray, mu0: complex) -> tuple[complex, bool]:
+    """Scalar front end of :func:`_newton_many`."""
+    mu, ok = _newton_many(At, Bt, np.array([mu0]))
+    return complex(mu[0]), bool(ok[0])
 
 
 def _sigma_min(M: np.ndarray) -> float:
@@ -373,26 +454,29 @@ def _roots_in_disc(At: np.ndarray, Bt: np.ndarray, centre: complex, radius: floa
     r"""Number of roots in a small disc by the argument principle, :math:`\frac{1}{2\pi j}\oint f'/f`."""
     n = At.shape[0]
     K = 24
-    phi = 2 * np.pi * np.arange(K) / K
-    total = 0.0 + 0.0j
-    for p in phi:
-        mu = centre + radius * np.exp(1j * p)
-        e = np.exp(-mu)
-        X = np.linalg.solve(mu * np.eye(n) - At - Bt * e, np.eye(n) + Bt * e)
-        total += np.trace(X) * radius * np.exp(1j * p)  # h(mu) dmu / (j dphi)
+    ring = np.exp(2j * np.pi * np.arange(K) / K)
+    D, D1, _, _ = _scaled_pencil(At, Bt, centre + radius * ring)
+    with np.errstate(all="ignore"):
+        try:
+            X = np.linalg.solve(D, D1)
+        except np.linalg.LinAlgError:
+            return n + 1  # a root on the circle: refuse to merge
+    total = np.sum(np.trace(X, axis1=1, axis2=2) * radius * ring)  # h(mu) dmu / (j dphi)
+    if not np.isfinite(total):
+        return n + 1
     return round((total / K).real)
 
 
 def _polish(At: np.ndarray, Bt: np.ndarray, raw: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
     """Newton-polish collocation eigenvalues; return (roots, dropped) in the normalised variable."""
-    kept: list[complex] = []
-    dropped: list[complex] = []
-    for m0 in raw:
-        mu, ok = _newton(At, Bt, m0)
-        if ok:
-            res = _sigma_min(mu * np.eye(At.shape[0]) - At - Bt * np.exp(-mu))
-            ok = res <= _RESIDUAL_TOL * (abs(mu) + scale * (1.0 + abs(np.exp(-mu))))
-        (kept if ok else dropped).append(mu if ok else m0)
+    raw = np.asarray(raw, dtype=complex)
+    mu, ok = _newton_many(At, Bt, raw)
+    if raw.size:
+        # sigma_min(Delta) <= 1e-11 (|mu| + scale (1 + |e^{-mu}|)), with scale = |A tau| + |B tau|
+        _, rel = _residuals(At, Bt, mu, 1.0, scale, scale, 1.0)
+        ok &= rel <= _RESIDUAL_TOL
+    kept = list(mu[ok])
+    dropped = list(raw[~ok])
     # several inaccurate eigenvalues may polish to the same root; keep as many copies as the
     # argument principle counts roots there
     roots = np.array(kept, dtype=complex)
@@ -548,8 +632,7 @@ def characteristic_roots(
 
     # Newton breaks exact conjugate symmetry at rounding level; restore it for the user
     roots = _symmetrise(mu / t)
-    res = np.array([_sigma_min(_delta(a, b, s, t)) for s in roots])
-    rel = res / (np.abs(roots) + (nA + nB * np.abs(np.exp(-roots * t))) / t)
+    res, rel = _residuals(a, b, roots, t, nA / t, nB / t, 1.0)
     return RootSet(
         roots=roots,
         residuals=res,
