@@ -27,6 +27,7 @@ reported separately, the analysis is done modulo these :math:`g` roots, and the 
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -175,12 +176,18 @@ class CrossingFamily:
 
 @dataclass(frozen=True)
 class IntervalCheck:
-    """Cross-check of the crossing count by the collocation roots at one delay."""
+    r"""Cross-check of the crossing count at one delay by an independent root count.
+
+    ``method`` is ``"argument principle"`` (winding number of :math:`\det\Delta` on two contours,
+    :func:`_count_right`; ``abscissa`` is then ``nan``) or ``"collocation"`` (the rightmost roots
+    of :func:`characteristic_roots`; ``abscissa`` is the largest non-structural real part).
+    """
 
     tau: float
     predicted_unstable: int
     found_unstable: int
     abscissa: float
+    method: str = "collocation"
 
 
 @dataclass(frozen=True)
@@ -422,6 +429,87 @@ def structural_zero_multiplicity(A: Any, B: Any) -> int:
 def _zero_multiplicity(A: np.ndarray, B: np.ndarray) -> int:
     sv = np.linalg.svd(A + B, compute_uv=False)
     return int(np.sum(sv <= _RANK_RTOL * _scale(A, B)))
+
+
+# --------------------------------------------------------------------------------------------
+# argument principle (small n)
+# --------------------------------------------------------------------------------------------
+
+_AP_MAX_N = 4  # the Hadamard bound below gets loose with n; collocation above it
+_AP_MAX_POINTS = 100_000
+_AP_RHO_MIN = -30.0  # e^{-Re mu} <= e^{30} on the contour: determinants stay far from overflow
+
+
+def _count_right(At: np.ndarray, Bt: np.ndarray, rho: float) -> int | None:
+    r"""Number of roots of :math:`f(\mu) = \det(\mu I - \tilde A - \tilde B e^{-\mu})` with :math:`\operatorname{Re}\mu > \rho`.
+
+    Every root with :math:`\operatorname{Re}\mu \ge \rho` satisfies
+    :math:`|\mu| \le R = \|\tilde A\| + \|\tilde B\| e^{-\rho}` (from
+    :math:`(\mu I - \tilde A)v = \tilde B e^{-\mu} v`), so the count is the winding number of
+    :math:`f` along the rectangle :math:`[\rho, X] \times j[-X, X]`, :math:`X = 1.1R + 1`.  Each side
+    is sampled adaptively until every segment :math:`[\mu_a, \mu_b]` satisfies
+    :math:`L\,|\mu_b - \mu_a| \le \tfrac12 \max(|f(\mu_a)|, |f(\mu_b)|)`, with :math:`L` a bound of
+    :math:`|f'|` on the segment from Hadamard's inequality,
+    :math:`|f'| \le \sum_j \|\partial\Delta_{:,j}\| \prod_{i \ne j} \|\Delta_{:,i}\|`,
+    :math:`\|\Delta_{:,j}\| \le M + \|\tilde A_{:,j}\| + \|\tilde B_{:,j}\| E`,
+    :math:`\|\partial\Delta_{:,j}\| \le 1 + \|\tilde B_{:,j}\| E` (:math:`M`, :math:`E` the largest
+    :math:`|\mu|`, :math:`|e^{-\mu}|` on the segment).  Then :math:`f` does not vanish on the segment
+    and its argument changes by less than :math:`\pi/6` along it, so the sum of the principal
+    arguments of :math:`f(\mu_b)/f(\mu_a)` is the exact change of argument.  A sample with
+    :math:`|f|` below :math:`10^{-12}` times the Hadamard bound (rounding level) is not trusted.
+
+    Returns ``None`` when the count cannot be certified (a root on or within rounding of the
+    contour, more than 100 000 samples, or :math:`\rho < -30`).
+    """
+    n = At.shape[0]
+    if rho < _AP_RHO_MIN or not math.isfinite(rho):
+        return None
+    cA = np.linalg.norm(At, axis=0)
+    cB = np.linalg.norm(Bt, axis=0)
+    R = float(np.linalg.norm(At, 2) + np.linalg.norm(Bt, 2) * math.exp(-rho))
+    if rho > R:
+        return 0
+    X = 1.1 * R + 1.0
+    corners = [complex(rho, -X), complex(X, -X), complex(X, X), complex(rho, X), complex(rho, -X)]
+    eye = np.eye(n)
+
+    def f(mu: np.ndarray) -> np.ndarray:
+        with np.errstate(all="ignore"):
+            return np.linalg.det(mu[:, None, None] * eye - At - np.exp(-mu)[:, None, None] * Bt)
+
+    total = 0.0
+    used = 0
+    for p, q in itertools.pairwise(corners):
+        pts = p + (q - p) * np.linspace(0.0, 1.0, 65)
+        vals = f(pts)
+        while True:
+            a, b = pts[:-1], pts[1:]
+            fa, fb = np.abs(vals[:-1]), np.abs(vals[1:])
+            h = np.abs(b - a)
+            M = np.maximum(np.abs(a), np.abs(b))
+            E = np.exp(-np.minimum(a.real, b.real))
+            col = M[:, None] + cA[None, :] + cB[None, :] * E[:, None]
+            dcol = 1.0 + cB[None, :] * E[:, None]
+            P = np.prod(col, axis=1)
+            L = np.sum(dcol * (P[:, None] / col), axis=1)
+            fm = np.maximum(fa, fb)
+            good = (L * h <= 0.5 * fm) & (np.minimum(fa, fb) >= 1e-12 * P) & np.isfinite(fm)
+            if np.all(good):
+                break
+            bad = np.flatnonzero(~good)
+            if np.any(h[bad] <= 1e-13 * (1.0 + M[bad])) or used + pts.size + bad.size > _AP_MAX_POINTS:
+                return None
+            mids = 0.5 * (a[bad] + b[bad])
+            fmid = f(mids)
+            pts = np.insert(pts, bad + 1, mids)
+            vals = np.insert(vals, bad + 1, fmid)
+        used += pts.size
+        total += float(np.sum(np.angle(vals[1:] / vals[:-1])))
+    k = total / (2 * np.pi)
+    r = round(k)
+    if abs(k - r) > 0.05:
+        return None
+    return int(r)
 
 
 # --------------------------------------------------------------------------------------------
@@ -1183,6 +1271,21 @@ def _default_tau_max(
     return 0.0, False
 
 
+def _axis_counts(a: np.ndarray, b: np.ndarray, t: float, eps: float, g: int) -> tuple[int, int] | None:
+    r"""Non-structural roots with :math:`\operatorname{Re}s > \epsilon` and with :math:`|\operatorname{Re}s| \le \epsilon`.
+
+    Two winding numbers (:func:`_count_right`) on the lines :math:`\operatorname{Re}s = \pm\epsilon`;
+    the :math:`g` structural zeros lie between them.  ``None`` if either count is not certified.
+    """
+    right = _count_right(a * t, b * t, eps * t)
+    if right is None:
+        return None
+    wide = _count_right(a * t, b * t, -eps * t)
+    if wide is None:
+        return None
+    return right, wide - right - g
+
+
 def delay_margin(A: Any, B: Any, *, tau_max: Any = None) -> DelayMargin:
     r"""Delay margin and stability intervals in :math:`\tau` from the crossing frequencies.
 
@@ -1327,15 +1430,21 @@ def delay_margin(A: Any, B: Any, *, tau_max: Any = None) -> DelayMargin:
     for i in sorted(j for j in todo if 0 <= j < m):
         lo_i, hi_i, c = counts[i]
         tm = 2.0 * lo_i + 1.0 if math.isinf(hi_i) else 0.5 * (lo_i + hi_i)
-        others, _ = _nonstructural_roots(a, b, tm, g, c + 4)
-        found = int(np.sum(others.real > eps))
-        on_axis = int(np.sum(np.abs(others.real) <= eps))
-        absc = float(others[0].real) if others.size else -math.inf
-        checks.append(IntervalCheck(tm, c, found, absc))
+        ap = _axis_counts(a, b, tm, eps, g) if n <= _AP_MAX_N else None
+        if ap is not None:
+            found, on_axis = ap
+            absc, method = math.nan, "argument principle"
+        else:
+            others, _ = _nonstructural_roots(a, b, tm, g, c + 4)
+            found = int(np.sum(others.real > eps))
+            on_axis = int(np.sum(np.abs(others.real) <= eps))
+            absc, method = (float(others[0].real) if others.size else -math.inf), "collocation"
+        checks.append(IntervalCheck(tm, c, found, absc, method))
         if found != c or on_axis:
             raise ComputationError(
                 f"delay_margin: crossing analysis predicts {c} unstable root(s) at tau={tm:.6g}, "
-                f"collocation finds {found} (abscissa {absc:.3g}); the two methods disagree"
+                f"the {method} finds {found} (and {on_axis} within {eps:.1e} of the axis, "
+                f"abscissa {absc:.3g}); the two methods disagree"
             )
 
     intervals = tuple((lo_i, hi_i) for lo_i, hi_i, c in counts if c == 0)
