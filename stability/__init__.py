@@ -20,7 +20,7 @@ from stability.exceptions import ComputationError, ConfigError, DimensionError, 
 from stability.model import ManipulatorModel, derive_model
 from stability.metrics import Metrics, compute_metrics
 from stability.network import laplacian, modal_systems
-from stability.simulate import SimulationResult, simulate, simulate_batch
+from stability.simulate import SimulationResult, simulate_batch
 
 __all__ = [
     "ComputationError",
@@ -43,9 +43,11 @@ __all__ = [
     "network_loop",
     "parse_config",
     "protocol_coefficients",
-    "simulate",
     "simulate_batch",
     "sliding_subsystem",
 ]
 
 __version__ = "0.1.0"
+
+# `simulate` and `certify` are modules of this package and functions inside them; the functions are not
+# re-exported here so that `import stability.simulate as sim` keeps naming the module.

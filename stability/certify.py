@@ -118,7 +118,8 @@ class Certificate:
         parts = []
         for i, part in enumerate(self.parts):
             tag = f"part{i}"
-            if part.lmi is not None:
+            # Only a certified LMI's matrices are evidence; an infeasible one's are solver noise.
+            if part.lmi is not None and part.lmi.verdict == CERTIFIED:
                 matrices.update({f"{tag}/{k}": v.tolist() for k, v in part.lmi.matrices.items()})
                 mins.update({f"{tag}/{k}": v for k, v in part.lmi.min_eigenvalues.items()})
             parts.append(

@@ -260,7 +260,10 @@ def _solve(problem: cp.Problem, bundle: Any, solver: str) -> _Solved:
     With ``bundle.fresh`` set (the retry of :func:`certify_lmi`), Clarabel gets explicit settings,
     which makes cvxpy build a new solver object instead of updating the cached one.
     """
-    fresh = getattr(bundle, "fresh", False) and solver == "CLARABEL"
+    # Always a fresh Clarabel object: cvxpy's cached-solver update path makes the answer depend on
+    # what was solved before in the process (different iterates, sometimes "AlmostSolved"), and the
+    # same configuration must give the same certificate every time.
+    fresh = solver == "CLARABEL"
     try:
         problem.solve(solver=solver, **(_FRESH_CLARABEL if fresh else {}))
     except cp.error.SolverError as exc:
@@ -490,7 +493,7 @@ def _judge(
             return done(
                 NOT_CERTIFIED,
                 f"LMI infeasible for this τ with margin ε={eps:.1e}: best achievable margin"
-                f" t*={solved.t:.3e} < ε (binding condition {worst!r}); {solved.words}",
+                f" {_margin_text(solved.t)} < ε (binding condition {worst!r}); {solved.words}",
             )
         return done(
             INCONCLUSIVE,
@@ -500,6 +503,11 @@ def _judge(
         return done(NOT_CERTIFIED, f"LMI infeasible for this τ: {solved.words}")
     extra = f"; re-check margins {listing(margins)}" if margins else ""
     return done(INCONCLUSIVE, f"{solved.words}{extra}")
+
+
+def _margin_text(t: float) -> str:
+    """The solver's best margin t*, with values at solver-tolerance level said as such (they are noise)."""
+    return "t* ≈ 0 (at solver tolerance)" if abs(t) < 1e-8 else f"t*={t:.3e}"
 
 
 def max_certified_tau(
