@@ -442,6 +442,12 @@ def _lmi_part(
         # its matrices go through the same NumPy re-check
         res = lmi.certify_lmi(A0, A1, tau, method=method, order=order, epsilon=eps, solvers=_SOLVERS)
     search = lmi.max_certified_tau(A0, A1, method=method, order=order, epsilon=eps, tol=tol, upper=upper)
+    if method != "delay-independent" and (upper is None or math.isinf(upper)) and math.isfinite(search.tau_max):
+        # A delay-dependent functional's τ²·R term caps what it can certify at fixed ε; where the exact
+        # analysis says "stable for every τ", the delay-independent LMI (no τ in it) may certify exactly that.
+        di = lmi.certify_lmi(A0, A1, 1.0, method="delay-independent", epsilon=eps, solvers=_SOLVERS)
+        if di.verdict == CERTIFIED:
+            return res, math.inf
     return res, search.tau_max
 
 

@@ -323,8 +323,8 @@ def _print_certificate(d: dict[str, Any]) -> None:
                   f"method {d['method']}{order}, route {d['route']}")
     console.print(f"reason: {d['reason']}")
     ratio = "none" if d["ratio"] is None else f"{d['ratio']:.4f}"
-    console.print(f"largest τ the LMI certifies: {_fmt(d['tau_max_lmi'])} s; exact delay margin: "
-                  f"{_fmt(d['tau_exact'])} s; ratio {ratio}")
+    exact = "none (not asymptotically stable at any delay)" if d["tau_exact"] is None else f"{_fmt(d['tau_exact'])} s"
+    console.print(f"largest τ the LMI certifies: {_fmt(d['tau_max_lmi'])} s; exact delay margin: {exact}; ratio {ratio}")
     table = Table(title="delayed subsystem, part by part")
     for col in ("part", "LMI at τ", "exact at τ", "rightmost root", "τ_max LMI", "τ exact"):
         table.add_column(col)
