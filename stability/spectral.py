@@ -27,7 +27,6 @@ reported separately, the analysis is done modulo these :math:`g` roots, and the 
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -470,41 +469,73 @@ def _count_right(At: np.ndarray, Bt: np.ndarray, rho: float) -> int | None:
     if rho > R:
         return 0
     X = 1.1 * R + 1.0
-    corners = [complex(rho, -X), complex(X, -X), complex(X, X), complex(rho, X), complex(rho, -X)]
+    corners = np.array([complex(rho, -X), complex(X, -X), complex(X, X), complex(rho, X)])
     eye = np.eye(n)
 
-    def f(mu: np.ndarray) -> np.ndarray:
-        with np.errstate(all="ignore"):
-            return np.linalg.det(mu[:, None, None] * eye - At - np.exp(-mu)[:, None, None] * Bt)
+    if n == 2:
+        # det(mu I - At - e Bt) = mu^2 - mu tr(At + e Bt) + det At + e tr(adj(At) Bt) + e^2 det Bt
+        tA, tB = At[0, 0] + At[1, 1], Bt[0, 0] + Bt[1, 1]
+        dA, dB = np.linalg.det(At), np.linalg.det(Bt)
+        cAB = At[0, 0] * Bt[1, 1] + At[1, 1] * Bt[0, 0] - At[0, 1] * Bt[1, 0] - At[1, 0] * Bt[0, 1]
 
+        def f(mu: np.ndarray) -> np.ndarray:
+            with np.errstate(all="ignore"):
+                e = np.exp(-mu)
+                return mu * (mu - tA - e * tB) + dA + e * (cAB + e * dB)
+
+    else:
+
+        def f(mu: np.ndarray) -> np.ndarray:
+            with np.errstate(all="ignore"):
+                return np.linalg.det(mu[:, None, None] * eye - At - np.exp(-mu)[:, None, None] * Bt)
+
+    # pending segments (a, b) with their values; accepted ones only add their change of argument
+    grid = np.linspace(0.0, 1.0, 17)[:-1]
+    pts = (corners[:, None] + (np.roll(corners, -1) - corners)[:, None] * grid[None, :]).ravel()
+    vals = f(pts)
+    a, b, fa, fb = pts, np.roll(pts, -1), vals, np.roll(vals, -1)
     total = 0.0
-    used = 0
-    for p, q in itertools.pairwise(corners):
-        pts = p + (q - p) * np.linspace(0.0, 1.0, 65)
-        vals = f(pts)
-        while True:
-            a, b = pts[:-1], pts[1:]
-            fa, fb = np.abs(vals[:-1]), np.abs(vals[1:])
-            h = np.abs(b - a)
-            M = np.maximum(np.abs(a), np.abs(b))
-            E = np.exp(-np.minimum(a.real, b.real))
-            col = M[:, None] + cA[None, :] + cB[None, :] * E[:, None]
-            dcol = 1.0 + cB[None, :] * E[:, None]
-            P = np.prod(col, axis=1)
-            L = np.sum(dcol * (P[:, None] / col), axis=1)
-            fm = np.maximum(fa, fb)
-            good = (L * h <= 0.5 * fm) & (np.minimum(fa, fb) >= 1e-12 * P) & np.isfinite(fm)
-            if np.all(good):
-                break
-            bad = np.flatnonzero(~good)
-            if np.any(h[bad] <= 1e-13 * (1.0 + M[bad])) or used + pts.size + bad.size > _AP_MAX_POINTS:
-                return None
-            mids = 0.5 * (a[bad] + b[bad])
-            fmid = f(mids)
-            pts = np.insert(pts, bad + 1, mids)
-            vals = np.insert(vals, bad + 1, fmid)
-        used += pts.size
-        total += float(np.sum(np.angle(vals[1:] / vals[:-1])))
+    used = pts.size
+    while a.size:
+        h = np.abs(b - a)
+        M = np.maximum(np.abs(a), np.abs(b))
+        E = np.exp(-np.minimum(a.real, b.real))
+        col = M[:, None] + cA[None, :] + cB[None, :] * E[:, None]
+        dcol = 1.0 + cB[None, :] * E[:, None]
+        P = np.prod(col, axis=1)
+        L = np.sum(dcol * (P[:, None] / col), axis=1)
+        afa, afb = np.abs(fa), np.abs(fb)
+        fm = np.maximum(afa, afb)
+        trusted = (np.minimum(afa, afb) >= 1e-12 * P) & np.isfinite(fm)
+        good = trusted & (L * h <= 0.5 * fm)
+        total += float(np.sum(np.angle(fb[good] / fa[good])))
+        bad = ~good
+        if not np.any(bad):
+            break
+        a, b, fa, fb, h, M = a[bad], b[bad], fa[bad], fb[bad], h[bad], M[bad]
+        if np.any(h <= 1e-13 * (1.0 + M)):
+            return None  # a root on the contour, or |f| at rounding level
+        # split each segment into the number of pieces its bound asks for (2 to 64)
+        with np.errstate(all="ignore"):
+            want = np.where(trusted[bad], 2.0 * L[bad] * h / np.maximum(fm[bad], 1e-300), 2.0)
+        k = np.clip(np.ceil(np.nan_to_num(want, nan=2.0, posinf=64.0)), 2, 64).astype(int)
+        used += int(np.sum(k - 1))
+        if used > _AP_MAX_POINTS:
+            return None
+        seg = np.repeat(np.arange(a.size), k)
+        start = np.repeat(np.cumsum(k) - k, k)
+        j = np.arange(seg.size) - start  # piece index within its segment
+        frac = j / k[seg]
+        left = a[seg] + (b[seg] - a[seg]) * frac
+        interior = j > 0
+        fl = np.empty(seg.size, dtype=complex)
+        fl[~interior] = fa
+        fl[interior] = f(left[interior])
+        # right ends: the next left end within the segment, or the segment's own right end
+        last = np.append(j[1:] == 0, True)
+        right = np.where(last, b[seg], np.roll(left, -1))
+        fr = np.where(last, fb[seg], np.roll(fl, -1))
+        a, b, fa, fb = left, right, fl, fr
     k = total / (2 * np.pi)
     r = round(k)
     if abs(k - r) > 0.05:
@@ -835,6 +866,54 @@ def _nonstructural_roots(a: np.ndarray, b: np.ndarray, t: float, g: int, count: 
         c *= 2
 
 
+_FAST_DEGREES = (12, 27, 60, 135, 300)
+
+
+def _certified_roots(a: np.ndarray, b: np.ndarray, t: float, g: int) -> tuple[np.ndarray, np.ndarray] | None:
+    r"""Rightmost roots certified by a root count instead of degree convergence (small :math:`n`).
+
+    Collocation at one degree (12, then 27, 60, ... while not certified), Newton polish with the
+    residual test of :func:`characteristic_roots`; then the number of roots right of the line
+    :math:`\operatorname{Re}\mu = \rho`, :math:`\rho` halfway between the rightmost
+    non-structural root :math:`\mu_1` and the next real part below it but at most
+    :math:`\min(1, 0.05(1 + |\mu_1|))` below :math:`\mu_1`, is counted by the argument principle
+    (:func:`_count_right`).  If it equals the number of polished roots right of :math:`\rho`, no
+    root right of :math:`\rho` is missing, so the rightmost non-structural root is certified.
+    Returns (non-structural roots, all roots) in :math:`s`, or ``None`` when not certified.
+    """
+    n = a.shape[0]
+    At, Bt = a * t, b * t
+    nA, nB = float(np.linalg.norm(At, 2)), float(np.linalg.norm(Bt, 2))
+    scale_s = _scale(a, b)
+    for N in _FAST_DEGREES:
+        if (N + 1) * n > _MAX_COLLOCATION_SIZE:
+            break
+        with np.errstate(all="ignore"):
+            ev = np.linalg.eigvals(_generator(At, Bt, N))
+        ev = ev[np.isfinite(ev) & (np.abs(ev) <= _RESOLVED * N)]
+        raw = _take_rightmost(ev, g + 4)
+        mu, _ = _polish(At, Bt, raw, nA + nB)
+        if mu.size == 0:
+            continue
+        roots = _symmetrise(mu / t)
+        try:
+            others = _remove_structural(roots, g, scale_s, t)
+        except ComputationError:
+            continue
+        if others.size == 0:
+            continue
+        r1 = float(others[0].real) * t
+        below = roots.real * t
+        below = below[below < r1 - 1e-6 * (1.0 + abs(r1))]
+        # close enough below r1 that unresolved roots further left are not counted
+        gap = min(1.0, 0.05 * (1.0 + abs(r1)))
+        rho = max(0.5 * (r1 + float(np.max(below))), r1 - gap) if below.size else r1 - gap
+        count = _count_right(At, Bt, rho)
+        if count is not None and count == int(np.sum(roots.real * t > rho)):
+            return others, roots
+    return None
+
+
 def is_stable(A: Any, B: Any, tau: Any) -> StabilityAt:
     r"""Stability of :math:`\dot x = Ax + Bx(t-\tau)` at one delay from the rightmost roots.
 
@@ -846,7 +925,8 @@ def is_stable(A: Any, B: Any, tau: Any) -> StabilityAt:
     a, b = _system(A, B)
     t = positive_float("tau", tau, allow_zero=True)
     g = _zero_multiplicity(a, b)
-    others, allroots = _nonstructural_roots(a, b, t, g, 4)
+    fast = _certified_roots(a, b, t, g) if 0.0 < t and a.shape[0] <= _AP_MAX_N else None
+    others, allroots = fast if fast is not None else _nonstructural_roots(a, b, t, g, 4)
     eps = _AXIS_RTOL * _scale(a, b)
     if others.size == 0:
         right, absc = complex("nan"), -math.inf
@@ -1272,18 +1352,21 @@ def _default_tau_max(
 
 
 def _axis_counts(a: np.ndarray, b: np.ndarray, t: float, eps: float, g: int) -> tuple[int, int] | None:
-    r"""Non-structural roots with :math:`\operatorname{Re}s > \epsilon` and with :math:`|\operatorname{Re}s| \le \epsilon`.
+    r"""Non-structural roots with :math:`\operatorname{Re}s > \delta` and with :math:`|\operatorname{Re}s| \le \delta`.
 
-    Two winding numbers (:func:`_count_right`) on the lines :math:`\operatorname{Re}s = \pm\epsilon`;
-    the :math:`g` structural zeros lie between them.  ``None`` if either count is not certified.
+    Two winding numbers (:func:`_count_right`) on the lines :math:`\operatorname{Re}s = \pm\delta`;
+    the :math:`g` structural zeros lie between them.  :math:`\delta = 10^{-2}/\tau` is tried first
+    (far from the structural zeros the sampling is cheap; a strip free of roots is a stronger
+    statement than the one asked for), then :math:`\delta = \epsilon` if that strip holds a root.
+    ``None`` if a count is not certified.
     """
-    right = _count_right(a * t, b * t, eps * t)
-    if right is None:
-        return None
-    wide = _count_right(a * t, b * t, -eps * t)
-    if wide is None:
-        return None
-    return right, wide - right - g
+    deltas = (1e-2, eps * t) if eps * t < 1e-2 else (eps * t,)
+    for d in deltas:
+        right = _count_right(a * t, b * t, d)
+        wide = None if right is None else _count_right(a * t, b * t, -d)
+        if wide is not None and (wide - right - g == 0 or d == deltas[-1]):
+            return right, wide - right - g
+    return None
 
 
 def delay_margin(A: Any, B: Any, *, tau_max: Any = None) -> DelayMargin:
