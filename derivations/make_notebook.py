@@ -14,9 +14,9 @@ CELLS = [
         "Run it top to bottom (the test suite does: `tests/test_notebook.py`)."
     ),
     new_code_cell(
-        "import numpy as np\nimport sympy as sp\n\n"
-        "from stability import derive_model, load_config, network_loop, protocol_coefficients, sliding_subsystem\n"
-        "from stability import lkf\nfrom stability.audit import run_audit\nfrom stability.certify import certify\n"
+        "import json\n\nimport numpy as np\n\n"
+        "from stability import derive_model, lkf, load_config, network_loop, protocol_coefficients, sliding_subsystem\n"
+        "from stability.audit import run_audit\nfrom stability.certify import certify\n"
         "from stability.network import modal_systems\n\ncfg = load_config()  # the paper's configuration\ncfg.robot"
     ),
     new_markdown_cell(
@@ -40,7 +40,7 @@ CELLS = [
     ),
     new_code_cell(
         "loop = network_loop('paper', cfg.network.adjacency_matrix, cfg.controller.lam, cfg.coupling.lambda0)\n"
-        "joint1 = loop.joint_system(0)\nnp.set_printoptions(precision=3, suppress=True)\nprint(joint1.A0); print(joint1.A1)"
+        "joint1 = loop.joint_system(0)\nnp.set_printoptions(precision=3, suppress=True)\nprint(joint1.A0)\nprint(joint1.A1)"
     ),
     new_markdown_cell(
         "On the complete graph the network splits exactly into modes. The common mode (k0 + k1 = 0) of the paper's\n"
@@ -82,7 +82,7 @@ CELLS = [
         "    print('   ', cert.reason)"
     ),
     new_code_cell(
-        "import json\nsummary = {\n    'checks': checks.as_dict(),\n    'paper_verdict': paper.verdict,\n"
+        "summary = {\n    'checks': checks.as_dict(),\n    'paper_verdict': paper.verdict,\n"
         "    'symmetric_verdict': symmetric.verdict,\n    'symmetric_tau_exact': symmetric.tau_exact,\n"
         "    'symmetric_tau_lmi': symmetric.tau_max_lmi,\n    'failing_claims': len(failing),\n}\n"
         "print('SUMMARY ' + json.dumps(summary))"

@@ -381,6 +381,11 @@ def render_html(data: dict[str, Any], figures: list[Figure]) -> str:
     order = "" if cert["order"] is None else f", order {cert['order']}"
     ratio = "none" if cert["ratio"] is None else f"{cert['ratio']:.4f}"
     figs = {f.name: f for f in figures}
+    exact = (
+        "<b>none</b> (not asymptotically stable at any delay)"
+        if cert["tau_exact"] is None
+        else f"<b>{_esc(_num(cert['tau_exact']))}</b> s"
+    )
     parts: list[str] = [
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
         "<meta name='viewport' content='width=device-width, initial-scale=1'>",
@@ -389,7 +394,7 @@ def render_html(data: dict[str, Any], figures: list[Figure]) -> str:
         f"<p>Configuration: {_esc(data['source'])}. Regenerate with <span class='cmd'>{_esc(data['regenerate'])}</span>.</p>",
         f"<div class='verdict {klass}'><b class='big'>{_esc(cert['verdict'])}</b> for τ = {cert['tau']:g} s by the "
         f"{_esc(cert['method'])} functional{order} ({_esc(cert['protocol'])} protocol).<br>"
-        f"Exact delay margin: <b>{_esc(_num(cert['tau_exact']))}</b> s; largest τ the LMI certifies: "
+        f"Exact delay margin: {exact}; largest τ the LMI certifies: "
         f"<b>{_esc(_num(cert['tau_max_lmi']))}</b> s; ratio {ratio}.<br>{_esc(cert['reason'])}</div>",
     ]
     # configuration
@@ -416,7 +421,8 @@ def render_html(data: dict[str, Any], figures: list[Figure]) -> str:
     if "audit" in data:
         parts += _audit_html(data["audit"])
     # certificate
-    parts += ["<h2>Certificate</h2>", f"<p>Sliding subsystem: {_esc(cert['sliding']['verdict'])} — {_esc(cert['sliding']['reason'])}</p>"]
+    sliding = cert["sliding"]
+    parts += ["<h2>Certificate</h2>", f"<p>Sliding subsystem: {_esc(sliding['verdict'])} — {_esc(sliding['reason'])}</p>"]
     rows = []
     for p in cert["parts"]:
         root = p["rightmost_root"]
@@ -462,7 +468,10 @@ def _audit_html(audit: dict[str, Any]) -> list[str]:
         v = str(c.get("verdict", ""))
         cls = "holds" if v == "holds" else "fails" if v == "fails" else "other"
         corr = c.get("correction")
-        corr_txt = "" if not corr else f"{corr.get('claim', '')} ({corr.get('verdict', '')})" if isinstance(corr, dict) else str(corr)
+        if isinstance(corr, dict):
+            corr_txt = f"{corr.get('claim', '')} ({corr.get('verdict', '')})"
+        else:
+            corr_txt = str(corr or "")
         rows.append([_esc(c.get("equation", c.get("id", ""))), _esc(c.get("claim", "")), f"<span class='{cls}'>{_esc(v)}</span>",
                      _esc(corr_txt)])
     out = ["<h2>Proof audit</h2>", "<p>Every numbered equation of the paper's §2–§4 checked by computation from the "
@@ -498,8 +507,12 @@ def _simulation_html(sim: dict[str, Any]) -> list[str]:
     for level, met in zip(noise.get("levels", []), noise.get("metrics", []), strict=False):
         rows.append(_metric_row(f"noise d = {100 * level:g} %", met))
     window = sim.get("configured run", {}).get("metrics", {}) or {}
-    note = (f"Simulated {sim['duration']:g} s per run" + (" (quick mode: shortened runs)" if sim.get("quick") else "")
-            + (f"; metrics over the last {window.get('window', 0):g} s" if window else "") + ". Per joint values are network means.")
+    note = (
+        f"Simulated {sim['duration']:g} s per run"
+        + (" (quick mode: shortened runs)" if sim.get("quick") else "")
+        + (f"; metrics over the last {window.get('window', 0):g} s" if window else "")
+        + ". Per joint values are network means."
+    )
     header = ["run", "tracking RMS (rad)", "mean η offset (rad)", "sync RMS (rad)", "torque RMS (N·m)",
               "torque TV (N·m/s)", "power > 10 Hz"]
     return [f"<p>{_esc(note)}</p>", _table(header, rows)]

@@ -55,7 +55,7 @@ class VerificationCheck:
 def _envelope_rate(t: np.ndarray, e: np.ndarray, width: float) -> tuple[float, float, float]:
     """Exponential rate fitted to the running maximum of ``e`` over windows of ``width`` seconds."""
     dt = float(t[1] - t[0])
-    w = max(1, int(round(width / dt)))
+    w = max(1, round(width / dt))
     n_blocks = e.size // w
     if n_blocks < 2:
         return math.nan, float(e[0]), float(e[-1])

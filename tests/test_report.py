@@ -102,7 +102,7 @@ def test_interrupted_run_leaves_previous_report_intact(built, tmp_path, monkeypa
 
 
 def test_rewrites_its_own_report_without_force(built, tmp_path) -> None:
-    out, result = built
+    _, result = built
     target = tmp_path / "r"
     write_report(result.content, target)
     (target / "figures" / "stale.png").write_bytes(b"old")
