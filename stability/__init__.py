@@ -17,8 +17,8 @@ from stability.closed_loop import (
 )
 from stability.config import Config, default_config_text, load_config, parse_config
 from stability.exceptions import ComputationError, ConfigError, DimensionError, StabilityError
-from stability.model import ManipulatorModel, derive_model
 from stability.metrics import Metrics, compute_metrics
+from stability.model import ManipulatorModel, derive_model
 from stability.network import laplacian, modal_systems
 from stability.simulate import SimulationResult, simulate_batch
 
