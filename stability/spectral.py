@@ -19,6 +19,15 @@ implemented and cross-checked against each other (DESIGN §6):
    Chen, Gu & Nett, IEEE TAC 40, 1995), the delays :math:`\tau_k = ((-\arg z) \bmod 2\pi + 2\pi k)/\omega`
    and the crossing directions :math:`\operatorname{sign}\operatorname{Re}(ds/d\tau)`.
 
+For :math:`n \le 2` both routes use an independent exact count instead of degree convergence:
+the number of roots right of a line :math:`\operatorname{Re}s = \rho` is the winding number of
+:math:`\det\Delta` on a rectangle, sampled adaptively under a rigorous bound of
+:math:`|(\det\Delta)'|` (:func:`_count_right`).  :func:`is_stable` then needs one collocation at a
+low degree (its rightmost root is certified by the count) and the cross-check of
+:func:`delay_margin` needs no collocation at all — so neither grows with :math:`\tau\|A\|`.
+:func:`stability_at` and :func:`delay_margins` apply them to many systems (duplicates computed once).
+Every :math:`e^{-\mu}` that could overflow is evaluated on the scaled matrix :math:`e^{\mu}\Delta`.
+
 Structural zero roots: if :math:`\det(A + B) = 0`, :math:`s = 0` is a root for every :math:`\tau`
 (consensus :math:`\dot x = -L x(t-\tau)`).  Their number :math:`g = n - \operatorname{rank}(A+B)` is
 reported separately, the analysis is done modulo these :math:`g` roots, and the verdict is then
@@ -27,9 +36,11 @@ reported separately, the analysis is done modulo these :math:`g` roots, and the 
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import scipy.linalg
@@ -47,9 +58,11 @@ __all__ = [
     "characteristic_roots",
     "crossing_frequencies",
     "delay_margin",
+    "delay_margins",
     "is_stable",
     "rightmost_roots",
     "spectral_abscissa",
+    "stability_at",
     "structural_zero_multiplicity",
 ]
 
@@ -241,6 +254,22 @@ class DelayMargin:
 # --------------------------------------------------------------------------------------------
 
 
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
+def _no_numpy_errors(func: _F) -> _F:
+    """Re-raise a NumPy linear-algebra failure inside a public function as :class:`ComputationError`."""
+
+    @functools.wraps(func)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return func(*args, **kwargs)
+        except np.linalg.LinAlgError as exc:
+            raise ComputationError(f"{func.__name__}: linear algebra failed ({exc})") from exc
+
+    return wrapper  # type: ignore[return-value]
+
+
 def _system(A: Any, B: Any) -> tuple[np.ndarray, np.ndarray]:
     a = as_matrix("A", A, square=True)
     b = as_matrix("B", B, shape=a.shape)
@@ -328,7 +357,7 @@ def _residuals(
             sv = np.linalg.svd(D, compute_uv=False)[:, -1]
             aw = np.abs(w)
             res[ok] = sv / aw
-            rel[ok] = sv / (aw * (np.abs(m) + c * nA) + nB * np.abs(e))
+            rel[ok] = np.where(sv == 0.0, 0.0, sv / (aw * (np.abs(m) + c * nA) + nB * np.abs(e)))  # 0/0: exact root
     res[~np.isfinite(res)] = np.inf
     rel[~np.isfinite(rel)] = np.inf
     return res, rel
@@ -415,6 +444,7 @@ def _sort_roots(r: np.ndarray) -> np.ndarray:
     return r[order]
 
 
+@_no_numpy_errors
 def structural_zero_multiplicity(A: Any, B: Any) -> int:
     r"""Number :math:`g = n - \operatorname{rank}(A + B)` of roots fixed at :math:`s = 0` for all :math:`\tau`.
 
@@ -434,7 +464,7 @@ def _zero_multiplicity(A: np.ndarray, B: np.ndarray) -> int:
 # argument principle (small n)
 # --------------------------------------------------------------------------------------------
 
-_AP_MAX_N = 4  # the Hadamard bound below gets loose with n; collocation above it
+_AP_MAX_N = 2  # the Hadamard bound below gets loose with n (repeated roots at n = 4: seconds); collocation above
 _AP_MAX_POINTS = 100_000
 _AP_RHO_MIN = -30.0  # e^{-Re mu} <= e^{30} on the contour: determinants stay far from overflow
 
@@ -616,6 +646,7 @@ def _polish(At: np.ndarray, Bt: np.ndarray, raw: np.ndarray, scale: float) -> tu
     return np.array(out, dtype=complex), np.array(dropped, dtype=complex)
 
 
+@_no_numpy_errors
 def characteristic_roots(
     A: Any,
     B: Any,
@@ -784,6 +815,7 @@ def _symmetrise(roots: np.ndarray) -> np.ndarray:
     return _sort_roots(out)
 
 
+@_no_numpy_errors
 def rightmost_roots(A: Any, B: Any, tau: Any, *, count: int = 8, degree: int | None = None) -> np.ndarray:
     r"""Rightmost roots of :math:`\det(sI - A - Be^{-s\tau}) = 0`, sorted by real part descending.
 
@@ -808,6 +840,7 @@ def _check_dropped(rs: RootSet) -> None:
         )
 
 
+@_no_numpy_errors
 def spectral_abscissa(A: Any, B: Any, tau: Any) -> float:
     r"""Largest real part of the characteristic roots (structural zero roots included).
 
@@ -914,6 +947,7 @@ def _certified_roots(a: np.ndarray, b: np.ndarray, t: float, g: int) -> tuple[np
     return None
 
 
+@_no_numpy_errors
 def is_stable(A: Any, B: Any, tau: Any) -> StabilityAt:
     r"""Stability of :math:`\dot x = Ax + Bx(t-\tau)` at one delay from the rightmost roots.
 
@@ -921,6 +955,10 @@ def is_stable(A: Any, B: Any, tau: Any) -> StabilityAt:
     the remaining roots, ``"unstable"`` if :math:`a > \epsilon`, ``"marginal"`` if
     :math:`|a| \le \epsilon` or :math:`g > 0`, ``"stable"`` otherwise, where
     :math:`\epsilon = 10^{-9} \max(1, \|A\|_2 + \|B\|_2)`.
+
+    For :math:`n \le 2` the roots come from :func:`_certified_roots` (one low collocation degree,
+    completeness by an argument-principle count); otherwise, or if that does not certify, from
+    :func:`characteristic_roots` with the degree adapted until the list is provably complete.
     """
     a, b = _system(A, B)
     t = positive_float("tau", tau, allow_zero=True)
@@ -1016,6 +1054,7 @@ _OMEGA_MIN = 1e-6
 _KRONECKER_MAX_N = 16  # 2 n^2 = 512: above it the n^2 eigenproblem costs more than the sweep
 
 
+@_no_numpy_errors
 def crossing_frequencies(A: Any, B: Any, *, method: str = "auto") -> tuple[CrossingFamily, ...]:
     r"""All :math:`(\omega > 0, z = e^{-j\theta_0})` with :math:`\det(j\omega I - A - zB) = 0`.
 
@@ -1369,6 +1408,7 @@ def _axis_counts(a: np.ndarray, b: np.ndarray, t: float, eps: float, g: int) -> 
     return None
 
 
+@_no_numpy_errors
 def delay_margin(A: Any, B: Any, *, tau_max: Any = None) -> DelayMargin:
     r"""Delay margin and stability intervals in :math:`\tau` from the crossing frequencies.
 
@@ -1378,9 +1418,10 @@ def delay_margin(A: Any, B: Any, *, tau_max: Any = None) -> DelayMargin:
     (:math:`m` coincident conjugate pairs; touching changes nothing).  When :math:`\det(A+B) = 0`,
     delays at which a further real root passes through 0 (see :func:`_zero_events`) change it by
     one.  Every sub-interval between consecutive crossing delays that is stable or borders a
-    stable one (all of them if there are at most 40) is cross-checked at its midpoint by counting
-    the collocation roots of :func:`characteristic_roots`; a disagreement raises
-    :class:`ComputationError`.
+    stable one (all of them if there are at most 40) is cross-checked at its midpoint by an
+    independent count — for :math:`n \le 2` the argument principle (:func:`_axis_counts`, no
+    collocation, any :math:`\tau`), otherwise (or if that count is not certified) the collocation
+    roots of :func:`characteristic_roots`; a disagreement raises :class:`ComputationError`.
 
     Parameters
     ----------
@@ -1550,3 +1591,58 @@ def delay_margin(A: Any, B: Any, *, tau_max: Any = None) -> DelayMargin:
         checks=tuple(checks),
         families=tuple(fams),
     )
+
+
+def _key(a: np.ndarray, b: np.ndarray) -> bytes:
+    return a.shape[0].to_bytes(4, "little") + a.tobytes() + b.tobytes()
+
+
+def stability_at(systems: Any, tau: Any) -> list[StabilityAt]:
+    r""":func:`is_stable` for many systems :math:`(A_i, B_i)` at one delay, each distinct system once.
+
+    Parameters
+    ----------
+    systems
+        Iterable of pairs ``(A, B)`` of real square matrices (shapes may differ between pairs).
+    tau
+        Delay, finite and :math:`\ge 0`.
+
+    Returns
+    -------
+    list[StabilityAt]
+        One result per input pair, in order (identical pairs share one result object).
+    """
+    t = positive_float("tau", tau, allow_zero=True)
+    cache: dict[bytes, StabilityAt] = {}
+    out: list[StabilityAt] = []
+    for i, pair in enumerate(systems):
+        a, b = _pair(i, pair)
+        k = _key(a, b)
+        if k not in cache:
+            cache[k] = is_stable(a, b, t)
+        out.append(cache[k])
+    return out
+
+
+def delay_margins(systems: Any, *, tau_max: Any = None) -> list[DelayMargin]:
+    """:func:`delay_margin` for many systems ``(A_i, B_i)``, each distinct system once.
+
+    Returns one :class:`DelayMargin` per input pair, in order (identical pairs share one result).
+    """
+    cache: dict[bytes, DelayMargin] = {}
+    out: list[DelayMargin] = []
+    for i, pair in enumerate(systems):
+        a, b = _pair(i, pair)
+        k = _key(a, b)
+        if k not in cache:
+            cache[k] = delay_margin(a, b, tau_max=tau_max)
+        out.append(cache[k])
+    return out
+
+
+def _pair(i: int, pair: Any) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        A, B = pair
+    except (TypeError, ValueError):
+        raise ConfigError(f"systems[{i}]: expected a pair (A, B) of square matrices, found {type(pair).__name__}") from None
+    return _system(A, B)
