@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -367,3 +368,100 @@ def test_validation():
         rightmost_roots(np.eye(2), np.eye(2), 1.0, count=0)
     with pytest.raises(ConfigError, match="tau_max"):
         delay_margin(np.eye(2), np.eye(2), tau_max=-1.0)
+
+
+# ---------------------------------------------------------------- many small modes (network certificate)
+
+
+def _ring_mode(k, lam=2.25):
+    """Slow mode of the symmetric protocol in (eta, z): det = (s + lam)(s + k e^{-s tau})."""
+    return np.array([[-lam, -lam], [0.0, 0.0]]), np.array([[-k, 0.0], [k, 0.0]])
+
+
+def _paper_mode(k, lam=2.25):
+    """Paper-protocol mode: det = (s + lam)(s + k - k e^{-s tau}), a root at s = 0 for every tau."""
+    return np.array([[-lam - k, -lam], [k, 0.0]]), np.array([[k, 0.0], [-k, 0.0]])
+
+
+def test_slow_ring_mode_reproducer_no_crash_no_warning():
+    # used to raise LinAlgError 'SVD did not converge' after exp(-mu) overflows (tau ~ 500)
+    k = 0.0031572345147654994
+    A0, A1 = _ring_mode(k)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no overflow / invalid-value warning either
+        dm = delay_margin(A0, A1)
+    # the z factor s + k e^{-s tau} crosses at omega = k, tau = pi/(2k); the frequency is an
+    # eigenvalue-accurate root of the 8x8 Kronecker problem, 1e-9 leaves headroom
+    np.testing.assert_allclose(dm.margin, math.pi / (2 * k), rtol=1e-9)
+    assert dm.stable_at_zero and dm.complete and dm.zero_root_multiplicity == 0
+    assert dm.checks and all(c.method == "argument principle" for c in dm.checks)
+    assert all(c.found_unstable == c.predicted_unstable for c in dm.checks)
+
+
+@pytest.mark.parametrize("k", np.geomspace(1e-4, 10.0, 7))
+def test_ring_mode_family_margin_pi_over_2k(k):
+    A0, A1 = _ring_mode(k)
+    dm = delay_margin(A0, A1)
+    margin = math.pi / (2 * k)
+    np.testing.assert_allclose(dm.margin, margin, rtol=1e-9)  # as above
+    assert dm.intervals[0] == (0.0, dm.margin)
+    assert dm.crossings[0].direction == 1
+    np.testing.assert_allclose(dm.crossings[0].omega, k, rtol=1e-9)
+    below, above = is_stable(A0, A1, 0.95 * margin), is_stable(A0, A1, 1.05 * margin)
+    assert below.verdict == "stable" and above.verdict == "unstable"
+    # the rightmost root solves the z factor s + k e^{-s tau} = 0 (Lambert W, branch 0):
+    # s tau = W_0(-k tau); polished roots are rounding-accurate, 1e-9 relative leaves room
+    for at in (below, above):
+        np.testing.assert_allclose(at.rightmost, lambertw(-k * at.tau, 0) / at.tau, rtol=1e-9)
+
+
+@pytest.mark.parametrize("k", [1e-4, 1e-2, 0.7, 10.0])
+def test_paper_protocol_mode_structural_zero(k):
+    A0, A1 = _paper_mode(k)
+    assert sp.structural_zero_multiplicity(A0, A1) == 1
+    dm = delay_margin(A0, A1)
+    # s + k - k e^{-s tau}: |b| = |a|, no crossing with omega > 0 and no zero-root event (a < 0)
+    assert dm.margin == math.inf and dm.marginal and dm.stable_at_zero and dm.zero_root_multiplicity == 1
+    assert dm.crossings == ()
+    for tau in (0.1, 1.0 / k, 30.0 / k):
+        at = is_stable(A0, A1, tau)
+        assert at.verdict == "marginal" and at.zero_root_multiplicity == 1
+        assert at.abscissa < 0
+        s = at.rightmost
+        # independent residual of the factored determinant, relative to the size of its terms
+        val = (s + 2.25) * (s + k - k * np.exp(-s * tau))
+        size = (abs(s) + 2.25) * (abs(s) + 2 * k)
+        assert abs(val) <= 1e-10 * size, (tau, s)
+
+
+def test_count_right_matches_lambert_w():
+    # xdot = -x(t - tau): the roots s tau = W_k(-tau); count those right of a line, compare
+    for tau in (0.5, 1.6, 5.0, 40.0):
+        exact = np.array([lambertw(-tau, j) for j in range(-300, 300)])
+        for rho in (-1.0, -1e-3, 0.3):
+            assert sp._count_right(np.zeros((1, 1)), np.array([[-tau]]), rho) == int(np.sum(exact.real > rho))
+
+
+def test_batched_api_matches_single_calls():
+    systems = [_ring_mode(0.3), _paper_mode(0.3), _ring_mode(0.3), _ring_mode(2.0)]
+    many = sp.delay_margins(systems)
+    at = sp.stability_at(systems, 1.0)
+    assert many[0] is many[2]  # duplicates computed once
+    for (A, B), m, s in zip(systems, many, at, strict=True):
+        single_m = delay_margin(A, B)
+        assert (m.margin, m.intervals, m.crossings) == (single_m.margin, single_m.intervals, single_m.crossings)
+        single = is_stable(A, B, 1.0)
+        assert s.verdict == single.verdict
+        np.testing.assert_allclose(s.rightmost, single.rightmost, rtol=1e-12)
+    with pytest.raises(ConfigError, match=r"systems\[0\]"):
+        sp.delay_margins([np.eye(2)])
+
+
+def test_negligible_delay_term_and_zero_system():
+    # exp(-mu) overflow at a root far left must not break the verdict
+    r = is_stable([[4.0]], [[1e-14]], 5.0)
+    assert r.verdict == "unstable"
+    np.testing.assert_allclose(r.rightmost, 4.0, rtol=1e-12)
+    for n in (1, 2):
+        z = is_stable(np.zeros((n, n)), np.zeros((n, n)), 1.0)
+        assert z.verdict == "marginal" and z.zero_root_multiplicity == n
