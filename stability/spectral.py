@@ -1645,4 +1645,7 @@ def _pair(i: int, pair: Any) -> tuple[np.ndarray, np.ndarray]:
         A, B = pair
     except (TypeError, ValueError):
         raise ConfigError(f"systems[{i}]: expected a pair (A, B) of square matrices, found {type(pair).__name__}") from None
-    return _system(A, B)
+    try:
+        return _system(A, B)
+    except ConfigError as exc:
+        raise type(exc)(f"systems[{i}].{exc}") from None
