@@ -45,6 +45,7 @@ import sympy as sp
 from sympy.core.function import AppliedUndef
 
 from stability.exceptions import ComputationError
+from stability.lmi import RECHECK_FRACTION
 
 __all__ = [
     "AuditReport",
@@ -1645,8 +1646,8 @@ def _solve_grid(
                 ev = np.linalg.eigvalsh(0.5 * (Xm + Xm.T))
                 margins.append(-ev.max() if sign < 0 else ev.min() + (eps if sign == 0 else 0.0))
             worst = float(min(margins))
-            # ε/2: the solver meets X ⪯ −εI only to its own tolerance (1e-8), far below ε/2
-            recheck = worst >= 0.5 * eps
+            # the project's one re-check rule (stability.lmi): margin ε less 0.1 % for solver tolerance
+            recheck = worst >= RECHECK_FRACTION * eps
         out.append(GridPoint(tuple(float(r) for r in rhos), status, recheck, worst))
     return tuple(out)
 

@@ -256,3 +256,15 @@ def test_auto_backend_falls_back_to_vm_without_compiler(paper, monkeypatch):
     assert simulate(_two_robots(paper), duration=0.2).backend == "vm"
     with pytest.raises(ConfigError, match="compiler"):
         simulate(_two_robots(paper), duration=0.2, backend="jit")
+
+
+def test_same_configuration_and_seed_give_bit_identical_runs(paper):
+    """Determinism (issue 7): noise comes from the seeded generator only; nothing else varies."""
+    cfg = paper.with_overrides(simulation={"duration": 0.6})
+    a = simulate(cfg, noise=0.1, seed=7)
+    b = simulate(cfg, noise=0.1, seed=7)
+    c = simulate(cfg, noise=0.1, seed=8)
+    for name in ("q", "dq", "z", "sigma", "s", "tau"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert not np.array_equal(a.q, c.q)  # the seed does matter
+    assert a.metrics.to_dict() == b.metrics.to_dict()
