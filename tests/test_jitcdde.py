@@ -54,6 +54,8 @@ SHIFT_RATIO = 1e-9  # adjust_diff: width of the derivative fix at t = 0, in unit
 # gcc flags for the generated C: no -ffast-math and no -march=native (JiTCDDE's defaults), so the
 # reference is plain IEEE arithmetic and builds the same on any x86/ARM CI machine.
 COMPILE_ARGS = ["-std=c11", "-O2", "-g0", "-Wno-unknown-pragmas"]
+# JiTCDDE builds its C module with setuptools, which warns that its pyproject support is beta.
+pytestmark = pytest.mark.filterwarnings(r"ignore:Support for `\[tool.setuptools\]`")
 MASS_SCALE = (1.2, 0.8, 1.1)  # controller's model masses / true masses in the "uncertain" case
 
 CASES = {
@@ -299,14 +301,15 @@ def test_rk4_agrees_with_jitcdde(case, comparisons):
     # the adjust_diff blip in the delayed dq enters ddq through dxi with gain a_ij Lambda0 M^-1 M_hat
     # (<= 0.8 * 1.5 here; 10 is generous) for a time w = SHIFT_RATIO s: far below TOL_REF
     assert c["blip"] * SHIFT_RATIO * 10.0 < 0.01 * TOL_REF, c["blip"]
-    # the looser JiTCDDE run is within a few of its tolerances of the tight one (the estimate is sane)
+    # the looser JiTCDDE run is within a few of its tolerances (atol + rtol |x|) of the tight one,
+    # so the estimate is sane (measured: 1-5 TOL_CHECK * max|x|; 100 leaves room, not a free pass)
     scale = np.maximum(_max_by_quantity(ref), 1.0)
-    assert np.all(ref_error <= 1e3 * TOL_CHECK * scale), ref_error
+    assert np.all(ref_error <= 100.0 * TOL_CHECK * scale), ref_error
     rk4_error = (16.0 / 15.0) * _max_by_quantity(c["rk4_h"] - c["rk4_h2"])  # E_h, Richardson for order 4
     for level, run, est in (("h", c["rk4_h"], rk4_error), ("h/2", c["rk4_h2"], rk4_error / 16.0)):
         for k, name in enumerate(QUANTITIES):
-            # 2 E: the Richardson estimate matches the true error to ~10 % here (order-4 regime,
-            # measured gap/E ~ 1.0); plus the reference's own error estimate.
+            # 2 E: in the order-4 regime the Richardson estimate is the true error (measured gap/E =
+            # 1.00-1.02 at h for every case and quantity); plus the reference's own error estimate.
             bound = 2.0 * est[k] + ref_error[k]
             np.testing.assert_allclose(
                 run[:, :, k],
