@@ -27,7 +27,7 @@ import numpy as np
 from stability import lmi, spectral
 from stability.closed_loop import DelaySystem, NetworkLoop, network_loop, sliding_subsystem
 from stability.config import Config
-from stability.exceptions import ConfigError
+from stability.exceptions import ComputationError, ConfigError
 from stability.network import Mode, modal_systems
 
 __all__ = [
@@ -75,6 +75,7 @@ class PartCertificate:
     exact: spectral.StabilityAt
     margin: spectral.DelayMargin
     tau_max_lmi: float
+    exact_failure: str = ""  # the error's words when the exact root analysis could not be completed
 
     @property
     def exact_margin(self) -> float | None:
@@ -351,15 +352,11 @@ def certify(
 
     # exact analysis of every distinct part (never skipped)
     t0 = time.perf_counter()
-    distinct: dict[bytes, tuple[DelaySystem, spectral.StabilityAt, spectral.DelayMargin]] = {}
+    distinct: dict[bytes, tuple[DelaySystem, spectral.StabilityAt, spectral.DelayMargin, str]] = {}
     for _, system, _ in raw_parts:
         key = _system_key(system)
         if key not in distinct:
-            distinct[key] = (
-                system,
-                spectral.is_stable(system.A0, system.A1, tau_v),
-                spectral.delay_margin(system.A0, system.A1),
-            )
+            distinct[key] = (system, *_exact(system, tau_v))
     timings["exact"] = time.perf_counter() - t0
 
     # LMI: polytopic covers of the mode segments first, then one LMI per remaining distinct part
@@ -373,7 +370,7 @@ def certify(
             lmi_of.update(_cover_group(group, tau_v, meth, ordr, eps, search_tol, upper))
     timings["LMI polytope"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    for key, (system, _, margin) in distinct.items():
+    for key, (system, _, margin, _) in distinct.items():
         if key not in lmi_of:
             lmi_of[key] = _lmi_part(system, tau_v, meth, ordr, eps, search_tol, _upper(margin))
     timings["LMI"] = time.perf_counter() - t0 + timings["LMI polytope"]
@@ -381,9 +378,9 @@ def certify(
     parts: list[PartCertificate] = []
     for label, system, mult in raw_parts:
         key = _system_key(system)
-        _, exact, margin = distinct[key]
+        _, exact, margin, failure = distinct[key]
         result, tau_max = lmi_of[key]
-        parts.append(PartCertificate(label, system, mult, result, exact, margin, tau_max))
+        parts.append(PartCertificate(label, system, mult, result, exact, margin, tau_max, failure))
 
     verdict, reason = _verdict(sliding, parts, tau_v, meth, loop.protocol.forced)
     rightmost = max((p.exact.rightmost for p in parts if np.isfinite(p.exact.rightmost)),
@@ -409,6 +406,27 @@ def certify(
         solve_time=time.perf_counter() - start,
         timings=timings,
     )
+
+
+#: Exact verdict of a part whose root computation failed: it decides nothing, the verdict is inconclusive.
+EXACT_FAILED = "exact analysis failed"
+
+
+def _exact(system: DelaySystem, tau: float) -> tuple[spectral.StabilityAt, spectral.DelayMargin, str]:
+    """Roots at ``tau``, the delay margin, and "" — or explicit "failed" records and the error's words."""
+    try:
+        return spectral.is_stable(system.A0, system.A1, tau), spectral.delay_margin(system.A0, system.A1), ""
+    except ComputationError as exc:
+        nan = float("nan")
+        at = spectral.StabilityAt(
+            verdict=EXACT_FAILED, rightmost=complex(nan, nan), abscissa=nan, zero_root_multiplicity=0, tau=tau,
+            roots=np.empty(0, dtype=complex),
+        )
+        margin = spectral.DelayMargin(
+            stable_at_zero=False, margin=nan, intervals=(), crossings=(), zero_root_multiplicity=0, marginal=False,
+            tau_max=nan, complete=False, unstable_counts=(), checks=(), families=(),
+        )
+        return at, margin, str(exc)
 
 
 def _upper(margin: spectral.DelayMargin) -> float | None:
@@ -585,7 +603,18 @@ def _verdict(
                 "in the right half-plane"
             )
     for p in parts:
+        if p.exact.verdict == EXACT_FAILED:
+            return INCONCLUSIVE, (
+                f"the exact root analysis of {p.label} failed, so no certificate is issued: "
+                f"{p.exact_failure}"
+            )
+    for p in parts:
         if p.exact.verdict == "marginal":
+            if p.lmi is not None and p.lmi.verdict == CERTIFIED:
+                return INCONCLUSIVE, (
+                    f"CONTRADICTION: the {method} LMI certified {p.label} at τ = {tau:g} but the exact analysis "
+                    "finds a characteristic root on the imaginary axis"
+                )
             zero = p.exact.zero_root_multiplicity
             what = (
                 f"a characteristic root at s = 0 for every τ ({zero} structural zero root(s): the common mode of "

@@ -111,3 +111,30 @@ def test_polytope_route_agrees_with_per_mode(cfg) -> None:
     assert a.tau_max_lmi <= b.tau_max_lmi * (1 + 1e-3)
     assert a.tau_max_lmi <= a.tau_exact
     assert a.tau_max_lmi >= 0.9 * b.tau_max_lmi  # measured ≈ equal: the cover splits until it fits
+
+
+def test_failed_exact_analysis_gives_inconclusive_not_a_crash(cfg, monkeypatch) -> None:
+    """A root computation that fails decides nothing: no certificate, and the reason says why."""
+    from stability import spectral
+    from stability.exceptions import ComputationError
+
+    def failing(*args, **kwargs):
+        raise ComputationError("collocation did not converge (test)")
+
+    monkeypatch.setattr(spectral, "delay_margin", failing)
+    cert = certify(cfg, protocol="symmetric")
+    assert cert.verdict == INCONCLUSIVE
+    assert "collocation did not converge (test)" in cert.reason
+    cert.to_dict()  # the evidence still serialises
+
+
+def test_lmi_certificate_on_a_marginal_part_is_a_contradiction(cfg, monkeypatch) -> None:
+    real = lmi.certify_lmi
+
+    def lying(*args, **kwargs):
+        res = real(*args, **kwargs)
+        return lmi.LMIResult(**{**res.__dict__, "verdict": CERTIFIED, "reason": "forced"})
+
+    monkeypatch.setattr(lmi, "certify_lmi", lying)
+    cert = certify(cfg)  # the paper protocol: a structural zero root in the common mode
+    assert cert.verdict == INCONCLUSIVE and "CONTRADICTION" in cert.reason
