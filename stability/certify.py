@@ -724,12 +724,13 @@ def margin_study(
     rows = []
     for meth, ordr in methods:
         taus = []
-        for s in unique.values():
+        for s, m in zip(unique.values(), exact, strict=True):
             if not np.any(s.A1):
                 verdict = lyapunov_certificate(s.A0, epsilon)[0]
                 taus.append(math.inf if verdict == CERTIFIED else 0.0)
             else:
-                taus.append(lmi.max_certified_tau(s.A0, s.A1, method=meth, order=ordr, epsilon=epsilon, tol=tol).tau_max)
+                # the exact margin bounds what any LMI can certify: search down from it (as certify does)
+                taus.append(_lmi_part(s, 0.0, meth, ordr, epsilon, tol, _upper(m))[1])
         tau_max = min(taus, default=math.inf)
         ratio = None
         if margin is not None and math.isfinite(margin) and math.isfinite(tau_max) and margin > 0:
