@@ -428,6 +428,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     cfg = _load(args)
     if args.seed is not None and args.seed < 0:
         raise ConfigError(f"--seed: expected a whole number >= 0, found {args.seed}")
+    if args.noise is not None and args.noise >= 1.0:
+        raise ConfigError(f"--noise: expected a fraction in [0, 1), found {args.noise:g}")
     if args.duration is not None and args.duration <= 0:
         raise ConfigError(f"--duration: expected a number > 0, found {args.duration:g}")
     if args.output is not None and args.output.exists() and not args.output.is_dir():

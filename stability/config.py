@@ -41,6 +41,7 @@ CONTROLLERS = ("sosmc", "smc")
 SWITCHINGS = ("sign", "tanh")
 METHODS = ("delay-independent", "jensen", "wirtinger", "bessel-legendre")
 MAX_ROBOTS = 1000
+MAX_SAMPLES = 1e7
 
 
 @dataclass(frozen=True)
@@ -457,6 +458,12 @@ def parse_config(raw: dict[str, Any], *, source: str = "built-in paper configura
     noise = _number(sec, "noise", allow_zero=True)
     if noise >= 1.0:
         raise ConfigError(f"simulation.noise: expected a fraction in [0, 1), found {noise:g}")
+    samples = duration / step * network.robots
+    if samples > MAX_SAMPLES:  # a run stores ~150 bytes per robot and step: keep it within memory
+        raise ConfigError(
+            f"simulation.duration: expected at most {MAX_SAMPLES:.0e} robot-steps (duration / step * robots), "
+            f"found {samples:.3g}"
+        )
     window = _number(sec, "window") if sec.get("window") is not None else None
     if window is not None and window > duration:
         raise ConfigError(f"simulation.window: expected at most simulation.duration = {duration:g}, found {window:g}")
