@@ -458,12 +458,6 @@ def parse_config(raw: dict[str, Any], *, source: str = "built-in paper configura
     noise = _number(sec, "noise", allow_zero=True)
     if noise >= 1.0:
         raise ConfigError(f"simulation.noise: expected a fraction in [0, 1), found {noise:g}")
-    samples = duration / step * network.robots
-    if samples > MAX_SAMPLES:  # a run stores ~150 bytes per robot and step: keep it within memory
-        raise ConfigError(
-            f"simulation.duration: expected at most {MAX_SAMPLES:.0e} robot-steps (duration / step * robots), "
-            f"found {samples:.3g}"
-        )
     window = _number(sec, "window") if sec.get("window") is not None else None
     if window is not None and window > duration:
         raise ConfigError(f"simulation.window: expected at most simulation.duration = {duration:g}, found {window:g}")
@@ -471,6 +465,12 @@ def parse_config(raw: dict[str, Any], *, source: str = "built-in paper configura
     if not math.isfinite(ratio) or abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
         raise ConfigError(
             f"simulation.step: expected a step that divides coupling.tau = {coupling.tau:g}, found {step:g}"
+        )
+    samples = duration / step * network.robots
+    if samples > MAX_SAMPLES:  # a run stores ~150 bytes per robot and step: keep it within memory
+        raise ConfigError(
+            f"simulation.duration: expected at most {MAX_SAMPLES:.0e} robot-steps (duration / step * robots), "
+            f"found {samples:.3g}"
         )
     simulation = SimulationSpec(
         duration=duration,
