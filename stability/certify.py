@@ -383,6 +383,9 @@ def certify(
         parts.append(PartCertificate(label, system, mult, result, exact, margin, tau_max, failure))
 
     verdict, reason = _verdict(sliding, parts, tau_v, meth, loop.protocol.forced)
+    uncovered = _uncovered(cfg)
+    if uncovered:
+        reason += f" (for the nominal loop only: {uncovered} is not covered by this certificate)"
     rightmost = max((p.exact.rightmost for p in parts if np.isfinite(p.exact.rightmost)),
                     key=lambda z: z.real, default=complex("nan"))
     if any(p.exact.zero_root_multiplicity for p in parts):
@@ -406,6 +409,18 @@ def certify(
         solve_time=time.perf_counter() - start,
         timings=timings,
     )
+
+
+def _uncovered(cfg: Config) -> str:
+    """What of the configuration the nominal-loop certificate does not cover (exact model, no saturation/noise)."""
+    out = []
+    if any(m != 1.0 for m in cfg.controller.mass_scale):
+        out.append(f"model mismatch controller.mass_scale = {list(cfg.controller.mass_scale)}")
+    if cfg.controller.torque_limit is not None:
+        out.append("torque saturation controller.torque_limit")
+    if cfg.simulation.noise > 0:
+        out.append(f"measurement noise simulation.noise = {cfg.simulation.noise:g}")
+    return ", ".join(out)
 
 
 #: Exact verdict of a part whose root computation failed: it decides nothing, the verdict is inconclusive.

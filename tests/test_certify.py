@@ -138,3 +138,10 @@ def test_lmi_certificate_on_a_marginal_part_is_a_contradiction(cfg, monkeypatch)
     monkeypatch.setattr(lmi, "certify_lmi", lying)
     cert = certify(cfg)  # the paper protocol: a structural zero root in the common mode
     assert cert.verdict == INCONCLUSIVE and "CONTRADICTION" in cert.reason
+
+
+def test_certificate_says_what_it_does_not_cover(cfg) -> None:
+    mismatched = cfg.with_overrides(controller={"mass_scale": [1.2, 0.8, 1.0]}, simulation={"noise": 0.1})
+    reason = certify(mismatched, protocol="symmetric").reason
+    assert "nominal loop only" in reason and "mass_scale" in reason and "noise" in reason
+    assert "nominal loop only" not in certify(cfg, protocol="symmetric").reason
