@@ -1048,9 +1048,13 @@ def _refine_crossing(A: np.ndarray, B: np.ndarray, omega: float, theta: float) -
     return best
 
 
-# Crossing frequencies below this (times max(1, |A| + |B|)) are not reported: a root near s = 0 is
-# the business of the structural-zero analysis, and a sweep cannot tell such a root from a touch.
-_OMEGA_MIN = 1e-6
+# Crossing frequencies below this (times max(1, |A| + |B|)) are "slow": the absolute residual test
+# sigma_min <= 1e-9 max(1, |A| + |B|) says nothing about where such a root lies (it is of the size of
+# omega itself), so a slow candidate is accepted only when _slow_crossing_certified proves it is an
+# isolated, transversal root resolved from s = 0 (a root at s = 0 is the business of the
+# structural-zero analysis).
+_OMEGA_SLOW = 1e-6
+_SQRT_EPS = math.sqrt(np.finfo(float).eps)
 _KRONECKER_MAX_N = 16  # 2 n^2 = 512: above it the n^2 eigenproblem costs more than the sweep
 
 
@@ -1060,8 +1064,10 @@ def crossing_frequencies(A: Any, B: Any, *, method: str = "auto") -> tuple[Cross
 
     ``method="kronecker"``: candidates :math:`\omega` are the real eigenvalues of the :math:`n^2`
     quadratic eigenproblem of :func:`_omega_candidates`; at each, the generalized eigenvalues
-    :math:`z` of :math:`(j\omega I - A, B)` with :math:`||z| - 1| \le 10^{-6}` are refined by
-    Newton in :math:`(\omega, \theta)`.  Exact up to rounding; cost :math:`O(n^6)`.
+    :math:`z` of :math:`(j\omega I - A, B)` with :math:`||z| - 1| \le 10^{-6} + |dz/d\omega|\sqrt{\epsilon}
+    \max(1, \|A\| + \|B\|)` (the error of a candidate :math:`\omega` moves :math:`z` by
+    :math:`|dz/d\omega| \approx 1/\omega` for a slow mode) are refined by Newton in
+    :math:`(\omega, \theta)`.  Exact up to rounding; cost :math:`O(n^6)`.
 
     ``method="sweep"``: :math:`\theta` runs over :math:`[0, 2\pi)` and the eigenvalues
     :math:`\lambda_i(\theta)` of :math:`A + e^{-j\theta}B` (common null vectors of :math:`A, B`
@@ -1077,7 +1083,12 @@ def crossing_frequencies(A: Any, B: Any, *, method: str = "auto") -> tuple[Cross
     Either way a root is accepted when
     :math:`\sigma_{\min}(j\omega I - A - zB) \le 10^{-9}\max(1, \|A\| + \|B\|)`; coincident roots are
     merged, the multiplicity being the null-space dimension.  ``theta0`` is in :math:`[0, 2\pi)`.
-    Frequencies :math:`\omega \le 10^{-6}\max(1, \|A\|_2 + \|B\|_2)` are not reported.
+    A slow frequency, :math:`\omega \le 10^{-6}\max(1, \|A\|_2 + \|B\|_2)` (where that residual
+    test is as large as :math:`\omega`), is reported only when certified relative to :math:`\omega`
+    itself (:func:`_slow_crossing_certified`: Newton locates it to :math:`10^{-8}\omega` and the
+    crossing is transversal); this rejects :math:`s = 0` (structural zeros) and rounding-level
+    candidates, but keeps e.g. the slow ring mode :math:`s + ke^{-s\tau}`, :math:`\omega = k`, for any
+    :math:`k > 0` that double precision resolves.
 
     Raises
     ------
@@ -1098,35 +1109,90 @@ def _crossing_families(a: np.ndarray, b: np.ndarray, method: str = "auto") -> tu
     return _group_roots(a, b, found)
 
 
+def _slow_crossing_certified(a: np.ndarray, b: np.ndarray, omega: float, theta: float) -> bool:
+    r"""Whether a refined slow candidate :math:`(\omega, \theta)` is a genuine crossing root.
+
+    Scale-free tests, relative to :math:`\omega` itself rather than to :math:`\|A\| + \|B\|`:
+
+    1. one more Newton step of :func:`_refine_crossing` moves :math:`\omega` by at most
+       :math:`10^{-8}\omega` and :math:`\theta` by at most :math:`10^{-8}` (the root is located to
+       8 digits; an exactly singular :math:`\Delta` counts as located);
+    2. every branch is transversal, :math:`|\operatorname{Im}(\beta\bar\alpha)| \ge 10^{-6}` in
+       :func:`_branch_pencil` (null-space dimension from the singular values below
+       :math:`10^{-4}\omega`).
+
+    The structural zero (:math:`s = 0`, :math:`z = 1`, real :math:`A, B`) and the spurious
+    near-zero eigenvalues of the :math:`n^2` problem fail (2): there :math:`\alpha, \beta` are real,
+    i.e. the real Jacobian of :math:`(\omega, \theta) \mapsto \det\Delta` is singular and Newton
+    cannot isolate a root.
+    """
+    n = a.shape[0]
+    eye = np.eye(n)
+    z = np.exp(-1j * theta)
+    M = 1j * omega * eye - a - z * b
+    try:
+        X = np.linalg.solve(M, np.hstack([1j * eye, 1j * z * b]))
+        h_om, h_th = np.trace(X[:, :n]), np.trace(X[:, n:])
+        J = np.array([[h_om.real, h_th.real], [h_om.imag, h_th.imag]])
+        d = np.linalg.solve(J, np.array([-1.0, 0.0]))
+    except np.linalg.LinAlgError:
+        d = np.zeros(2)  # Delta exactly singular at (omega, theta), or the Jacobian is (checked below)
+    if not (np.all(np.isfinite(d)) and abs(d[0]) <= 1e-8 * omega and abs(d[1]) <= 1e-8):
+        return False
+    sv = np.linalg.svd(M, compute_uv=False)
+    m = max(1, int(np.sum(sv <= 1e-4 * omega)))
+    try:
+        alpha, beta = _branch_pencil(a, b, omega, theta, m)
+    except ComputationError:
+        return False
+    return all(abs(float((be * np.conj(al)).imag)) >= 1e-6 for al, be in zip(alpha, beta, strict=True))
+
+
+def _accept_crossing(a: np.ndarray, b: np.ndarray, om: float, th: float, res: float, scale: float) -> bool:
+    """Residual test for every candidate; slow ones must also pass :func:`_slow_crossing_certified`."""
+    if not (om > 0.0 and res <= 1e-9 * scale):
+        return False
+    return om > _OMEGA_SLOW * scale or _slow_crossing_certified(a, b, om, th)
+
+
 def _kronecker_roots(a: np.ndarray, b: np.ndarray) -> list[tuple[float, float, float]]:
     n = a.shape[0]
     eye = np.eye(n)
     scale = _scale(a, b)
     cands = _omega_candidates(a, b)
-    cands = cands[cands > 0.5 * _OMEGA_MIN * scale]
-    # cluster candidates (repeated roots of the n^2 problem)
+    cands = cands[cands > 0.0]
+    # cluster candidates (repeated roots of the n^2 problem); relative, so that a slow frequency is
+    # not merged into the rounding-level candidates of omega = 0
     centres: list[float] = []
     for w in cands:
-        if not centres or w - centres[-1] > 1e-7 * max(1.0, w):
+        if not centres or w - centres[-1] > 1e-7 * w:
             centres.append(float(w))
     found: list[tuple[float, float, float]] = []
     for w in centres:
         P = 1j * w * eye - a
-        # structural imaginary root: the z-pencil is singular
-        if _sigma_min(P - 0.37 * b) <= 1e-12 * scale and _sigma_min(P - (0.61 + 0.2j) * b) <= 1e-12 * scale:
+        # structural imaginary root: the z-pencil is singular (to rounding, and well below omega: a
+        # common null vector of A and B gives sigma_min ~ omega at every z, the root s = 0)
+        tol = min(1e-12 * scale, 1e-3 * w)
+        if _sigma_min(P - 0.37 * b) <= tol and _sigma_min(P - (0.61 + 0.2j) * b) <= tol:
             raise ComputationError(
                 f"crossings: s=j*{w:.6g} is a root for every delay (A and B share an eigenvector); "
                 "such structural imaginary roots are not supported"
             )
-        alpha, beta = scipy.linalg.eig(P, b, right=False, homogeneous_eigvals=True)
+        (alpha, beta), vl, vr = scipy.linalg.eig(P, b, left=True, right=True, homogeneous_eigvals=True)
         with np.errstate(all="ignore"):
             z = alpha / beta
-        z = z[np.isfinite(z)]
-        z = z[np.abs(np.abs(z) - 1.0) <= 1e-6]
-        for zz in z:
+            # |dz/domega| = |y^H x| / |y^H B x| (eigenvalue derivative of the pencil P(omega) x = z B x):
+            # the error of the candidate omega (up to sqrt(eps) scale at a double root of the n^2
+            # problem) moves |z| by this much; for a slow mode it is ~1/omega, so the fixed 1e-6 window
+            # would drop the root before its refinement
+            yx = np.abs(np.sum(vl.conj() * vr, axis=0))
+            ybx = np.abs(np.sum(vl.conj() * (b @ vr), axis=0))
+            window = 1e-6 + np.minimum(0.5, np.nan_to_num(yx / ybx, nan=0.0, posinf=0.5) * _SQRT_EPS * scale)
+        keep = np.isfinite(z) & (np.abs(np.abs(z) - 1.0) <= window)
+        for zz in z[keep]:
             th = float((-np.angle(zz)) % (2 * np.pi))
             om, th, res = _refine_crossing(a, b, w, th)
-            if om > _OMEGA_MIN * scale and res <= 1e-9 * scale:
+            if _accept_crossing(a, b, om, th, res, scale):
                 found.append((float(om), float(th % (2 * np.pi)), float(res)))
     return found
 
@@ -1158,7 +1224,9 @@ def _cluster_mean(a: np.ndarray, b: np.ndarray, th: float, target: complex) -> c
     """
     lam = np.linalg.eigvals(a + np.exp(-1j * th) * b)
     c = lam[np.argmin(np.abs(lam - target))]
-    near = lam[np.abs(lam - c) <= 1e-6 * max(1.0, abs(c))]
+    # relative radius, plus a rounding-level floor: an absolute 1e-6 would merge distinct slow
+    # eigenvalues (slow modes 1e-6 and 2e-6 apart) into one cluster
+    near = lam[np.abs(lam - c) <= 1e-6 * abs(c) + 1e-10 * _scale(a, b)]
     return complex(np.mean(near))
 
 
@@ -1183,7 +1251,7 @@ def _sweep_roots(a: np.ndarray, b: np.ndarray) -> list[tuple[float, float, float
     a, b = _deflate_common_null(a, b)
     n = a_full.shape[0]
     min_width = 2 * np.pi / 2**16
-    om_min = _OMEGA_MIN * scale
+    om_min = 1e-12 * scale  # rounding level of the eigenvalues; slow crossings are certified in accept()
     found: list[tuple[float, float, float]] = []
     if a.shape[0] == 0:
         return found
@@ -1204,7 +1272,9 @@ def _sweep_roots(a: np.ndarray, b: np.ndarray) -> list[tuple[float, float, float
     def accept(om: float, th: float) -> None:
         z = np.exp(-1j * th)
         res = _sigma_min(1j * om * np.eye(n) - a_full - z * b_full)
-        if om > om_min and res <= 1e-9 * scale:
+        if 0.0 < om <= _OMEGA_SLOW * scale:
+            om, th, res = _refine_crossing(a_full, b_full, om, th)  # the secant is not accurate enough
+        if _accept_crossing(a_full, b_full, om, th, res, scale):
             found.append((om, th % (2 * np.pi), res))
 
     M = 512
@@ -1254,7 +1324,8 @@ def _group_roots(a: np.ndarray, b: np.ndarray, found: list[tuple[float, float, f
         # dimension of Delta(j omega)
         M = 1j * om * eye - a - np.exp(-1j * th) * b
         sv = np.linalg.svd(M, compute_uv=False)
-        mult = int(np.sum(sv <= max(1e-7 * scale, 1e3 * res)))
+        # (capped at 1e-4 omega: for a slow root, another slow mode's singular value ~ omega is not null)
+        mult = int(np.sum(sv <= max(min(1e-7 * scale, 1e-4 * om), 1e3 * res)))
         if th < 1e-12 or 2 * np.pi - th < 1e-12:
             th = 0.0
         fams.append(CrossingFamily(om, th, max(mult, 1), res))
@@ -1267,31 +1338,67 @@ def _null_bases(M: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray]:
     return U[:, -m:], Vh[-m:, :].conj().T
 
 
-def _root_derivatives(a: np.ndarray, b: np.ndarray, s: complex, tau: float, m: int) -> np.ndarray:
-    r""":math:`ds/d\tau` of the :math:`m` roots at a semisimple root :math:`s`.
+def _branch_pencil(a: np.ndarray, b: np.ndarray, omega: float, theta0: float, m: int) -> tuple[np.ndarray, np.ndarray]:
+    r"""Normalised eigenvalues :math:`(\alpha_i, \beta_i)` fixing :math:`ds/d\tau` of a family at every crossing.
 
-    With left/right null bases :math:`W, V` of :math:`\Delta(s)`, the branches satisfy
-    :math:`(W^H \partial_s\Delta V)\,\dot s\,x = -W^H\partial_\tau\Delta V\,x`, where
-    :math:`\partial_s\Delta = I + \tau Be^{-s\tau}`, :math:`\partial_\tau\Delta = sBe^{-s\tau}`
-    (implicit function theorem; :math:`m = 1` gives :math:`-w^H\partial_\tau\Delta v / w^H\partial_s\Delta v`).
+    With left/right null bases :math:`W, V` of :math:`\Delta = j\omega I - A - zB`,
+    :math:`z = e^{-j\theta_0}` (the same matrix at every :math:`\tau_k`), the :math:`m` branches
+    satisfy :math:`(W^H\partial_s\Delta V)\,\dot s\,x = -W^H\partial_\tau\Delta V\,x` with
+    :math:`\partial_s\Delta = I + \tau zB`, :math:`\partial_\tau\Delta = j\omega zB` (implicit
+    function theorem).  With :math:`H = W^HV`, :math:`G = zW^HBV/\|B\|_2` and the eigenpairs
+    :math:`Hx = (\alpha/\beta)\,Gx` (normalised to :math:`|\alpha|^2 + |\beta|^2 = 1`),
+
+    .. math::
+
+        \frac{ds}{d\tau} = \frac{-j\omega\beta}{\alpha + \tau\|B\|\beta}, \qquad
+        \operatorname{Re}\frac{ds}{d\tau} = \frac{\omega\,\operatorname{Im}(\beta\bar\alpha)}
+        {|\alpha + \tau\|B\|\beta|^2},
+
+    so the direction :math:`\operatorname{sign}\operatorname{Im}(\beta\bar\alpha)` is the same at
+    every :math:`\tau_k` (Cooke & van den Driessche 1986) and is judged on the dimensionless
+    :math:`\operatorname{Im}(\beta\bar\alpha)`, whatever the size of :math:`\omega` (the velocity
+    :math:`|ds/d\tau|` itself scales like :math:`\omega^2` and is tiny for slow modes).
     """
     n = a.shape[0]
-    e = np.exp(-s * tau)
-    W, V = _null_bases(_delta(a, b, s, tau), m)
-    Ds = W.conj().T @ (np.eye(n) + tau * b * e) @ V
-    Dt = W.conj().T @ (s * b * e) @ V
-    if np.linalg.cond(Ds) > 1e10:
-        raise ComputationError(f"crossing at s={s:.6g}, tau={tau:.6g}: the root is not semisimple; direction undefined")
-    return np.linalg.eigvals(-np.linalg.solve(Ds, Dt))
+    z = np.exp(-1j * theta0)
+    W, V = _null_bases(1j * omega * np.eye(n) - a - z * b, m)
+    nb = float(np.linalg.norm(b, 2))
+    H = W.conj().T @ V
+    G = (z / nb) * (W.conj().T @ b @ V) if nb > 0 else np.zeros_like(H)
+    alpha, beta = scipy.linalg.eigvals(H, G, homogeneous_eigvals=True)
+    r = np.hypot(np.abs(alpha), np.abs(beta))
+    if np.any(r <= 1e-12):
+        raise ComputationError(
+            f"crossing at s=j*{omega:.6g}: the branch pencil is singular; the root is not semisimple, direction undefined"
+        )
+    return alpha / r, beta / r
 
 
-def _direction(dsdt: complex) -> int:
-    tol = 1e-9 * max(1.0, abs(dsdt))
-    if dsdt.real > tol:
-        return 1
-    if dsdt.real < -tol:
-        return -1
-    return 0
+def _branch_directions(alpha: np.ndarray, beta: np.ndarray) -> list[int]:
+    r"""+1 / -1 / 0 (touch) per branch: the sign of :math:`\operatorname{Im}(\beta\bar\alpha)` (:func:`_branch_pencil`).
+
+    Touch when :math:`|\operatorname{Im}(\beta\bar\alpha)| \le 10^{-9}` (:math:`|\alpha|, |\beta| \le 1`:
+    the crossing angle is below rounding-amplified noise, or :math:`\beta \approx 0` and the root
+    does not move to first order).
+    """
+    out = []
+    for al, be in zip(alpha, beta, strict=True):
+        x = float((be * np.conj(al)).imag)
+        out.append(1 if x > 1e-9 else (-1 if x < -1e-9 else 0))
+    return out
+
+
+def _check_semisimple(alpha: np.ndarray, beta: np.ndarray, omega: float, tau: float, nb: float) -> None:
+    r"""Raise if :math:`W^H\partial_s\Delta V \propto \alpha + \tau\|B\|\beta` is singular at this :math:`\tau`.
+
+    Then the root is not semisimple (a double root with one eigenvector) and its direction is
+    undefined; the test is relative, :math:`|\alpha + \tau\|B\|\beta| \le 10^{-10}(|\alpha| + \tau\|B\||\beta|)`.
+    """
+    t = tau * nb
+    if np.any(np.abs(alpha + t * beta) <= 1e-10 * (np.abs(alpha) + t * np.abs(beta))):
+        raise ComputationError(
+            f"crossing at s=j*{omega:.6g}, tau={tau:.6g}: the root is not semisimple; direction undefined"
+        )
 
 
 def _zero_events(a: np.ndarray, b: np.ndarray, g: int) -> tuple[list[float], bool]:
@@ -1415,7 +1522,9 @@ def delay_margin(A: Any, B: Any, *, tau_max: Any = None) -> DelayMargin:
     The number of non-structural roots in the open right half-plane is counted at :math:`\tau = 0`
     (eigenvalues of :math:`A + B`, structural zeros removed) and updated at every crossing
     :math:`\tau_k = (\theta_0 + 2\pi k)/\omega` by :math:`2m\,\mathrm{sign}\operatorname{Re}(ds/d\tau)`
-    (:math:`m` coincident conjugate pairs; touching changes nothing).  When :math:`\det(A+B) = 0`,
+    (:math:`m` coincident conjugate pairs; touching changes nothing); the sign is the same at every
+    :math:`\tau_k` and is judged on a dimensionless invariant (:func:`_branch_pencil`), not on
+    :math:`ds/d\tau` itself, which scales like :math:`\omega^2`.  When :math:`\det(A+B) = 0`,
     delays at which a further real root passes through 0 (see :func:`_zero_events`) change it by
     one.  Every sub-interval between consecutive crossing delays that is stable or borders a
     stable one (all of them if there are at most 40) is cross-checked at its midpoint by an
@@ -1467,12 +1576,14 @@ def delay_margin(A: Any, B: Any, *, tau_max: Any = None) -> DelayMargin:
 
     # --- crossing families and their directions
     fams = _crossing_families(a, b)
+    nb = float(np.linalg.norm(b, 2))
     fam_dir: list[tuple[CrossingFamily, int]] = []
+    fam_branches: list[tuple[np.ndarray, np.ndarray, list[int]]] = []
     for f in fams:
-        t0 = f.theta0 / f.omega
-        d = _root_derivatives(a, b, 1j * f.omega, t0, f.multiplicity)
-        dirs = {_direction(x) for x in d}
-        fam_dir.append((f, dirs.pop() if len(dirs) == 1 else 2))
+        alpha, beta = _branch_pencil(a, b, f.omega, f.theta0, f.multiplicity)
+        dirs = _branch_directions(alpha, beta)
+        fam_branches.append((alpha, beta, dirs))
+        fam_dir.append((f, dirs[0] if len(set(dirs)) == 1 else 2))
 
     if tau_max is None and not fams:
         tmax, complete = math.inf, True
@@ -1488,16 +1599,15 @@ def delay_margin(A: Any, B: Any, *, tau_max: Any = None) -> DelayMargin:
     # --- enumerate events
     events: list[tuple[float, float, int, int]] = []  # (tau, omega, change, direction)
     crossings: list[Crossing] = []
-    for f, _ in fam_dir:
+    for (f, direction), (alpha, beta, dirs) in zip(fam_dir, fam_branches, strict=True):
+        # the branch directions do not depend on k (_branch_pencil); only semisimplicity does
+        change = 2 * sum(dirs)
         k = 0
         while True:
             t = (f.theta0 + 2 * np.pi * k) / f.omega
             if t > tmax:
                 break
-            d = _root_derivatives(a, b, 1j * f.omega, t, f.multiplicity)
-            dirs = [_direction(x) for x in d]
-            change = 2 * sum(dirs)
-            direction = dirs[0] if len(set(dirs)) == 1 else 2
+            _check_semisimple(alpha, beta, f.omega, t, nb)
             if direction == 2:
                 raise ComputationError(
                     f"crossing at tau={t:.6g}, omega={f.omega:.6g}: coincident roots move in different directions"

@@ -7,6 +7,7 @@ import warnings
 
 import numpy as np
 import pytest
+import scipy.linalg
 from scipy.special import lambertw
 
 import stability.spectral as sp
@@ -465,3 +466,122 @@ def test_negligible_delay_term_and_zero_system():
     for n in (1, 2):
         z = is_stable(np.zeros((n, n)), np.zeros((n, n)), 1.0)
         assert z.verdict == "marginal" and z.zero_root_multiplicity == n
+
+
+# ---------------------------------------------------------------- slow modes (omega << |A| + |B|)
+
+
+def _lambert_unstable(k, tau, branches=range(-8, 8)):
+    """Roots of s + k e^{-s tau} with Re s > 0 (Lambert W branches; only W_0, W_{-1} can be right)."""
+    return int(sum(lambertw(-k * tau, j).real > 0 for j in branches))
+
+
+def _check_slow_ring_mode(k, lam):
+    A0, A1 = _ring_mode(k, lam)
+    t0 = math.pi / (2 * k)  # first crossing of s + k e^{-s tau} at omega = k
+    t1 = t0 + 2 * math.pi / k  # second one
+    dm = delay_margin(A0, A1, tau_max=1.5 * t1)
+    # omega = k is refined by Newton to rounding, theta0 = pi/2 exactly: 1e-8 leaves ~7 digits
+    np.testing.assert_allclose(dm.margin, t0, rtol=1e-8)
+    np.testing.assert_allclose(dm.crossings[0].omega, k, rtol=1e-8)
+    assert dm.stable_at_zero and dm.zero_root_multiplicity == 0
+    assert [c.direction for c in dm.crossings] == [1, 1]
+    (lo0, hi0, c0), (lo1, hi1, c1), (_, _, c2) = dm.unstable_counts
+    assert lo0 == 0.0
+    np.testing.assert_allclose([hi0, lo1, hi1], [t0, t0, t1], rtol=1e-8)
+    assert (c0, c1, c2) == (0, 2, 4)
+    # the counts are confirmed by the independent winding-number count (no collocation) ...
+    assert len(dm.checks) == 3
+    assert all(c.method == "argument principle" and c.found_unstable == c.predicted_unstable for c in dm.checks)
+    # ... and by the closed form: the eta block is delay free (root -lam), the z block is Lambert W
+    assert _lambert_unstable(k, 0.5 * (t0 + t1)) == 2
+    assert _lambert_unstable(k, 0.5 * t0) == 0
+
+
+def test_slow_ring_mode_1000_robots_reproducer():
+    # used to raise "crossing analysis predicts 0 unstable root(s) at tau=149208, the argument
+    # principle finds 2": |ds/dtau| ~ omega^2 ~ 1e-9 was judged against an absolute 1e-9, so
+    # every crossing of the family counted as a touch
+    _check_slow_ring_mode(3.158263018059246e-05, 2.25)
+
+
+@pytest.mark.parametrize("lam", [0.5, 2.25, 10.0])
+@pytest.mark.parametrize("k", np.geomspace(1e-6, 1e-3, 7))
+def test_slow_ring_mode_family(k, lam):
+    # below 1e-6 (|A| + |B|) the family used to be dropped altogether (margin inf, "stable for
+    # every delay"); between that and ~1e-4 every crossing counted as a touch
+    _check_slow_ring_mode(k, lam)
+
+
+def _random_systems_with_margin(seed, count):
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < count:
+        A = rng.standard_normal((2, 2)) - 2.0 * np.eye(2)
+        B = rng.standard_normal((2, 2))
+        ref = delay_margin(A, B)
+        if ref.stable_at_zero and math.isfinite(ref.margin):
+            out.append((A, B, ref))
+    return out
+
+
+@pytest.mark.parametrize("c", [1e-2, 1e-4, 1e-6, 1e-8])
+def test_crossings_scale_with_time(c):
+    # x' = cA x + cB x(t - tau) is x' = A x + B x(t - c tau) in time c t: crossing frequencies
+    # scale by c, theta0 and the directions do not change, whatever the size of omega
+    for A, B, ref in _random_systems_with_margin(11, 4):
+        fams = crossing_frequencies(c * A, c * B)
+        # Newton-refined eigenvalue problems: ~1e-13 relative, 1e-9 allows for conditioning
+        np.testing.assert_allclose([f.omega for f in fams], [c * f.omega for f in ref.families], rtol=1e-9)
+        np.testing.assert_allclose([f.theta0 for f in fams], [f.theta0 for f in ref.families], rtol=1e-9)
+        dirs = [sp._branch_directions(*sp._branch_pencil(c * A, c * B, f.omega, f.theta0, f.multiplicity)) for f in fams]
+        ref_dirs = [sp._branch_directions(*sp._branch_pencil(A, B, f.omega, f.theta0, f.multiplicity)) for f in ref.families]
+        assert dirs == ref_dirs and all(d != [0] for d in dirs)
+
+
+@pytest.mark.parametrize("c", [1.0, 1e-3])
+def test_margin_scales_with_time(c):
+    # the whole delay_margin, cross-checks included (the on-axis tolerance of the cross-check is
+    # 1e-9 max(1, |A| + |B|), absolute for systems this slow overall; see the report)
+    for A, B, ref in _random_systems_with_margin(11, 4):
+        got = delay_margin(c * A, c * B)
+        # both are theta0/omega from Newton-refined eigenvalue problems, 1e-9 as above
+        np.testing.assert_allclose(got.margin, ref.margin / c, rtol=1e-9)
+        assert [x.direction for x in got.crossings] == [x.direction for x in ref.crossings]
+        np.testing.assert_allclose([x.tau for x in got.crossings], [x.tau / c for x in ref.crossings], rtol=1e-9)
+
+
+@pytest.mark.parametrize("method", ["kronecker", "sweep"])
+def test_several_slow_modes_rotated(method):
+    # block-diagonal slow ring modes, one repeated, in a random orthogonal basis: every frequency
+    # k_i with its multiplicity (distinct slow modes must not merge into one cluster)
+    ks = [1e-6, 2e-6, 2e-6, 5e-6, 0.3]
+    modes = [_ring_mode(k, lam) for k, lam in zip(ks, [0.5, 2.25, 2.25, 10.0, 1.0], strict=True)]
+    A = scipy.linalg.block_diag(*[m[0] for m in modes])
+    B = scipy.linalg.block_diag(*[m[1] for m in modes])
+    Q = np.linalg.qr(np.random.default_rng(3).standard_normal(A.shape))[0]
+    fams = crossing_frequencies(Q @ A @ Q.T, Q @ B @ Q.T, method=method)
+    # Newton-refined frequencies: rounding-accurate relative to k, 1e-8 as above
+    np.testing.assert_allclose([f.omega for f in fams], [1e-6, 2e-6, 5e-6, 0.3], rtol=1e-8)
+    assert [f.multiplicity for f in fams] == [1, 2, 1, 1]
+    np.testing.assert_allclose([f.theta0 for f in fams], [math.pi / 2] * 4, rtol=1e-8)
+
+
+@pytest.mark.parametrize("c", [1.0, 1e-6])
+def test_no_spurious_slow_crossings(c):
+    # roots at s = 0 for z != 1 or for every delay must not become slow crossing families:
+    # x' = -c x - c x(t - tau) (|a| = |b|, j omega - a - z b = 0 only at omega = 0, z = -1),
+    # the paper mode (structural zero) and consensus (common null vector)
+    assert delay_margin([[-c]], [[-c]]).margin == math.inf
+    assert crossing_frequencies(c * np.diag([-1.0, -2.0]), c * np.diag([-1.0, -2.0])) == ()
+    A0, A1 = _paper_mode(1e-6 * c)
+    dm = delay_margin(A0, A1)
+    assert dm.crossings == () and dm.margin == math.inf and dm.zero_root_multiplicity == 1
+    # consensus: the frequencies only (delay_margin's on-axis tolerance is absolute for a system
+    # this slow overall, see test_margin_scales_with_time); s = 0 is not a crossing
+    L = GRAPHS["ring5"]
+    fams = crossing_frequencies(np.zeros((5, 5)), -c * L)
+    lam = np.linalg.eigvalsh(L)[1:]  # 1.38 (twice), 3.62 (twice)
+    # Newton-refined, rounding-accurate relative to omega; 1e-9 as above
+    np.testing.assert_allclose([f.omega for f in fams], c * lam[::2], rtol=1e-9)
+    assert [f.multiplicity for f in fams] == [2, 2]
