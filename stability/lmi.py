@@ -260,12 +260,13 @@ def _solve(problem: cp.Problem, bundle: Any, solver: str) -> _Solved:
     With ``bundle.fresh`` set (the retry of :func:`certify_lmi`), Clarabel gets explicit settings,
     which makes cvxpy build a new solver object instead of updating the cached one.
     """
-    # Always a fresh Clarabel object: cvxpy's cached-solver update path makes the answer depend on
-    # what was solved before in the process (different iterates, sometimes "AlmostSolved"), and the
-    # same configuration must give the same certificate every time.
+    # Always a fresh Clarabel object and no warm start: cvxpy's cached-solver update path and its
+    # warm start make the answer depend on what was solved before in the process (different
+    # iterates, sometimes "AlmostSolved"), and the same configuration must give the same
+    # certificate every time.
     fresh = solver == "CLARABEL"
     try:
-        problem.solve(solver=solver, **(_FRESH_CLARABEL if fresh else {}))
+        problem.solve(solver=solver, warm_start=False, **(_FRESH_CLARABEL if fresh else {}))
     except cp.error.SolverError as exc:
         return _Solved("error", None, math.nan, f"cvxpy SolverError: {exc}", solver)
     except (ValueError, ArithmeticError, RuntimeError) as exc:  # clarabel raises these from Rust

@@ -37,6 +37,29 @@ def _strip_timings(obj):
     return obj
 
 
+def _first_difference(a, b, path: str = "") -> str | None:
+    """Where two JSON values first differ (None if equal), for a readable failure."""
+    if type(a) is not type(b):
+        return f"{path}: {type(a).__name__} vs {type(b).__name__}"
+    if isinstance(a, dict):
+        for k in sorted(set(a) | set(b)):
+            if k not in a or k not in b:
+                return f"{path}/{k}: missing on one side"
+            d = _first_difference(a[k], b[k], f"{path}/{k}")
+            if d:
+                return d
+        return None
+    if isinstance(a, list):
+        if len(a) != len(b):
+            return f"{path}: lengths {len(a)} vs {len(b)}"
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            d = _first_difference(x, y, f"{path}[{i}]")
+            if d:
+                return d
+        return None
+    return None if a == b else f"{path}: {a!s} vs {b!s}"
+
+
 def test_report_files_and_content(built) -> None:
     out, result = built
     assert (out / "report.html").is_file() and (out / "report.json").is_file() and (out / MARKER).is_file()
@@ -62,7 +85,7 @@ def test_report_json_is_deterministic(cfg, built, tmp_path) -> None:
     again = build_report(cfg, tmp_path / "again", quick=True)
     a = _strip_timings(json.loads((out / "report.json").read_text()))
     b = _strip_timings(json.loads((again.directory / "report.json").read_text()))
-    assert a == b
+    assert _first_difference(a, b) is None
 
 
 def test_refuses_a_directory_it_did_not_create(cfg, tmp_path, capsys) -> None:
