@@ -442,9 +442,18 @@ def render_html(data: dict[str, Any], figures: list[Figure]) -> str:
           "-" if r["ratio"] is None else f"{r['ratio']:.6f}"] for r in ms["lmi"]],
     ))
     ex = ms["exact"]
-    parts.append(f"<p>Exact delay margin {_esc(_num(ex['margin']))} s; stability intervals: "
-                 + _esc(", ".join(f"[{_num(lo)}, {_num(hi)})" for lo, hi in ex["intervals"]) or "none")
-                 + (" (marginal: structural zero roots)" if ex["marginal"] else "") + ".</p>")
+    margin_txt = "none" if ex["margin"] is None else f"{_num(ex['margin'])} s"
+    intervals_txt = ", ".join(f"[{_num(lo)}, {_num(hi)})" for lo, hi in ex["intervals"]) or "none"
+    if ex["marginal"]:
+        note = (
+            f" Every stability interval is marginal: {ex['zero_roots']} structural zero root(s) (A0 + A1 singular) "
+            "stay at s = 0 for every τ, so no functional can certify any delay (each τ_max is 0): the loop is "
+            "not asymptotically stable, however sharp the functional."
+        )
+    else:
+        note = ""
+    parts.append(f"<p>Exact delay margin {_esc(margin_txt)}; stability intervals (modulo structural zero roots): "
+                 f"{_esc(intervals_txt)}.{_esc(note)}</p>")
     for name in ("roots", "abscissa"):
         if name in figs:
             parts.append(_img(figs[name]))
@@ -472,7 +481,11 @@ def _audit_html(audit: dict[str, Any]) -> list[str]:
             corr_txt = f"{corr.get('claim', '')} ({corr.get('verdict', '')})"
         else:
             corr_txt = str(corr or "")
-        rows.append([_esc(c.get("equation", c.get("id", ""))), _esc(c.get("claim", "")), f"<span class='{cls}'>{_esc(v)}</span>",
+        label = c.get("equation", c.get("id", ""))
+        ident = str(c.get("id", ""))
+        if "[" in ident:  # one claim per protocol: say which
+            label = f"{label} {ident[ident.index('['):]}"
+        rows.append([_esc(label), _esc(c.get("claim", "")), f"<span class='{cls}'>{_esc(v)}</span>",
                      _esc(corr_txt)])
     out = ["<h2>Proof audit</h2>", "<p>Every numbered equation of the paper's §2–§4 checked by computation from the "
            "definitions before it.</p>", _table(["equation", "claim (as printed)", "verdict", "correction"], rows, raw=True)]
