@@ -451,37 +451,48 @@ def _upper(margin: spectral.DelayMargin) -> float | None:
     return float(margin.margin)
 
 
+def _lyapunov_result(A: np.ndarray, tau: float, eps: float, prefix: str = "") -> lmi.LMIResult:
+    """:func:`lyapunov_certificate` of ``A`` as an :class:`~stability.lmi.LMIResult` (delay-free parts)."""
+    verdict, reason, mats, margins = lyapunov_certificate(A, eps)
+    return lmi.LMIResult(
+        verdict=verdict, reason=prefix + reason, status=verdict, matrices=mats, min_eigenvalues=margins,
+        margin_required=eps, solve_time=0.0, method="lyapunov", order=None, tau=tau,
+    )
+
+
 def _lmi_part(
     system: DelaySystem, tau: float, method: str, order: int | None, eps: float, tol: float, upper: float | None = None
 ) -> tuple[lmi.LMIResult | None, float]:
     """LMI certificate at ``tau`` and the largest certified delay of one part."""
     A0, A1 = system.A0, system.A1
     if not np.any(A1):
-        # No delayed term (e.g. the reduced common mode under `symmetric`): a plain Lyapunov LMI.
-        verdict, reason, mats, margins = lyapunov_certificate(A0, eps)
-        res = lmi.LMIResult(
-            verdict=verdict, reason=reason, status=verdict, matrices=mats, min_eigenvalues=margins,
-            margin_required=eps, solve_time=0.0, method="lyapunov", order=None, tau=tau,
-        )
-        return res, math.inf if verdict == CERTIFIED else 0.0
+        # No delayed term (e.g. the reduced common mode under `symmetric`): a plain Lyapunov LMI, for every τ.
+        res = _lyapunov_result(A0, tau, eps)
+        return res, math.inf if res.verdict == CERTIFIED else 0.0
     if tau == 0.0:
-        verdict, reason, mats, margins = lyapunov_certificate(A0 + A1, eps)
-        res = lmi.LMIResult(
-            verdict=verdict, reason="τ = 0: " + reason, status=verdict, matrices=mats, min_eigenvalues=margins,
-            margin_required=eps, solve_time=0.0, method="lyapunov", order=None, tau=tau,
-        )
+        res = _lyapunov_result(A0 + A1, tau, eps, prefix="τ = 0: ")
     else:
         # SCS is tried only where Clarabel's answer is inconclusive (e.g. "optimal_inaccurate");
         # its matrices go through the same NumPy re-check
         res = lmi.certify_lmi(A0, A1, tau, method=method, order=order, epsilon=eps, solvers=_SOLVERS)
+    return res, _tau_max_part(system, method, order, eps, tol, upper)
+
+
+def _tau_max_part(
+    system: DelaySystem, method: str, order: int | None, eps: float, tol: float, upper: float | None
+) -> float:
+    """Largest delay ``method`` certifies for one part (searched down from the exact margin ``upper``)."""
+    A0, A1 = system.A0, system.A1
+    if not np.any(A1):
+        return math.inf if lyapunov_certificate(A0, eps)[0] == CERTIFIED else 0.0
     search = lmi.max_certified_tau(A0, A1, method=method, order=order, epsilon=eps, tol=tol, upper=upper)
     if method != "delay-independent" and (upper is None or math.isinf(upper)) and math.isfinite(search.tau_max):
         # A delay-dependent functional's τ²·R term caps what it can certify at fixed ε; where the exact
         # analysis says "stable for every τ", the delay-independent LMI (no τ in it) may certify exactly that.
         di = lmi.certify_lmi(A0, A1, 1.0, method="delay-independent", epsilon=eps, solvers=_SOLVERS)
         if di.verdict == CERTIFIED:
-            return res, math.inf
-    return res, search.tau_max
+            return math.inf
+    return search.tau_max
 
 
 _SOLVERS = ("CLARABEL", "SCS")
@@ -740,12 +751,8 @@ def margin_study(
     for meth, ordr in methods:
         taus = []
         for s, m in zip(unique.values(), exact, strict=True):
-            if not np.any(s.A1):
-                verdict = lyapunov_certificate(s.A0, epsilon)[0]
-                taus.append(math.inf if verdict == CERTIFIED else 0.0)
-            else:
-                # the exact margin bounds what any LMI can certify: search down from it (as certify does)
-                taus.append(_lmi_part(s, 0.0, meth, ordr, epsilon, tol, _upper(m))[1])
+            # the exact margin bounds what any LMI can certify: search down from it (as certify does)
+            taus.append(_tau_max_part(s, meth, ordr, epsilon, tol, _upper(m)))
         tau_max = min(taus, default=math.inf)
         ratio = None
         if margin is not None and math.isfinite(margin) and math.isfinite(tau_max) and margin > 0:
