@@ -34,11 +34,17 @@ __all__ = [
     "CERTIFIED",
     "INCONCLUSIVE",
     "NOT_CERTIFIED",
+    "STUDY_METHODS",
     "Certificate",
+    "MarginStudy",
     "PartCertificate",
     "SlidingCertificate",
     "certify",
+    "intersect_intervals",
     "lyapunov_certificate",
+    "margin_study",
+    "network_parts",
+    "system_key",
 ]
 
 CERTIFIED = "certified"
@@ -268,7 +274,8 @@ def _parts_and_modes(loop: NetworkLoop, route: str) -> tuple[str, list[tuple[str
     return "modes", [(m.label, m.system, m.multiplicity) for m in modes], modes
 
 
-def _system_key(system: DelaySystem) -> bytes:
+def system_key(system: DelaySystem) -> bytes:
+    """Identity of a part's matrices: equal parts are analysed once."""
     return system.A0.tobytes() + system.A1.tobytes()
 
 
@@ -354,7 +361,7 @@ def certify(
     t0 = time.perf_counter()
     distinct: dict[bytes, tuple[DelaySystem, spectral.StabilityAt, spectral.DelayMargin, str]] = {}
     for _, system, _ in raw_parts:
-        key = _system_key(system)
+        key = system_key(system)
         if key not in distinct:
             distinct[key] = (system, *_exact(system, tau_v))
     timings["exact"] = time.perf_counter() - t0
@@ -365,7 +372,7 @@ def certify(
     if modes is not None and route in ("auto", "polytope") and tau_v > 0:
         least = 2 if route == "polytope" else POLYTOPE_MIN_MODES
         for group in _segment_groups(modes, least):
-            uppers = [_upper(distinct[_system_key(m.system)][2]) for m in group]
+            uppers = [_upper(distinct[system_key(m.system)][2]) for m in group]
             upper = None if any(u is None for u in uppers) else min(uppers)
             lmi_of.update(_cover_group(group, tau_v, meth, ordr, eps, search_tol, upper))
     timings["LMI polytope"] = time.perf_counter() - t0
@@ -377,7 +384,7 @@ def certify(
 
     parts: list[PartCertificate] = []
     for label, system, mult in raw_parts:
-        key = _system_key(system)
+        key = system_key(system)
         _, exact, margin, failure = distinct[key]
         result, tau_max = lmi_of[key]
         parts.append(PartCertificate(label, system, mult, result, exact, margin, tau_max, failure))
@@ -512,7 +519,7 @@ def _segment_groups(modes: list[Mode], least: int) -> list[list[Mode]]:
         seen: dict[bytes, Mode] = {}
         for m in modes:
             if m.joint == joint and m.system.n == 2 and np.any(m.system.A1):
-                seen.setdefault(_system_key(m.system), m)
+                seen.setdefault(system_key(m.system), m)
         group = list(seen.values())
         if len(group) < max(least, 2):
             continue
@@ -607,7 +614,7 @@ def _cover_group(
     a, b = group[-1].system.A0, group[-1].system.A1
     tau0 = 1.0 / (1.0 + np.linalg.norm(a, 2) + np.linalg.norm(b, 2))
     tau_max = lmi._search(run, method, tau0, None, upper, tol)[0]
-    return {_system_key(m.system): (r, tau_max) for m, r in zip(group, at_tau.results, strict=True)}
+    return {system_key(m.system): (r, tau_max) for m, r in zip(group, at_tau.results, strict=True)}
 
 
 def _verdict(
@@ -709,7 +716,7 @@ class MarginStudy:
         }
 
 
-def _intersect(a: list[tuple[float, float]], b: list[tuple[float, float]]) -> list[tuple[float, float]]:
+def intersect_intervals(a: list[tuple[float, float]], b: list[tuple[float, float]]) -> list[tuple[float, float]]:
     out = []
     for lo1, hi1 in a:
         for lo2, hi2 in b:
@@ -735,13 +742,13 @@ def margin_study(
     start = time.perf_counter()
     unique: dict[bytes, DelaySystem] = {}
     for s in systems:
-        unique.setdefault(_system_key(s), s)
+        unique.setdefault(system_key(s), s)
     exact = [spectral.delay_margin(s.A0, s.A1) for s in unique.values()]
     marginal = any(m.marginal for m in exact)
     zero = sum(m.zero_root_multiplicity for m in exact)
     intervals: list[tuple[float, float]] = [(0.0, math.inf)]
     for m in exact:
-        intervals = _intersect(intervals, list(m.intervals))
+        intervals = intersect_intervals(intervals, list(m.intervals))
     margin: float | None
     if marginal or not all(m.stable_at_zero for m in exact):
         margin = None

@@ -35,7 +35,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from stability import spectral
-from stability.certify import Certificate, certify, margin_study, network_parts
+from stability.certify import Certificate, certify, intersect_intervals, margin_study, network_parts, system_key
 from stability.config import Config
 from stability.exceptions import ConfigError
 
@@ -87,7 +87,7 @@ def roots_figure(cert: Certificate) -> Figure:
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     seen: set[bytes] = set()
     for part in cert.parts:
-        key = part.system.A0.tobytes() + part.system.A1.tobytes()
+        key = system_key(part.system)
         if key in seen:
             continue
         seen.add(key)
@@ -113,7 +113,7 @@ def abscissa_figure(cert: Certificate, *, points: int = 80) -> tuple[Figure, dic
     """Spectral abscissa (modulo structural zero roots) against τ, stability intervals shaded."""
     systems: dict[bytes, Any] = {}
     for part in cert.parts:
-        systems.setdefault(part.system.A0.tobytes() + part.system.A1.tobytes(), part)
+        systems.setdefault(system_key(part.system), part)
     finite = [p.margin.margin for p in systems.values() if math.isfinite(p.margin.margin) and p.margin.margin > 0]
     tau_hi = max([2.0 * cert.tau, 1.5 * max(finite, default=0.0), 0.1])
     taus = np.linspace(0.0, tau_hi, points)
@@ -124,12 +124,7 @@ def abscissa_figure(cert: Certificate, *, points: int = 80) -> tuple[Figure, dic
         curve = np.maximum(curve, vals)
     intervals: list[tuple[float, float]] = [(0.0, math.inf)]
     for part in systems.values():
-        intervals = [
-            (max(lo1, lo2), min(hi1, hi2))
-            for lo1, hi1 in intervals
-            for lo2, hi2 in part.margin.intervals
-            if max(lo1, lo2) < min(hi1, hi2)
-        ]
+        intervals = intersect_intervals(intervals, list(part.margin.intervals))
     fig, ax = plt.subplots(figsize=(6.4, 3.8))
     for lo, hi in intervals:
         ax.axvspan(lo, min(hi, tau_hi), color="tab:green", alpha=0.15, lw=0)
