@@ -250,10 +250,13 @@ class ManipulatorModel:
         C = ca.reshape(ca.vertcat(*flat[9:18]), _N, _N).T
         G = ca.vertcat(*flat[18:])
         ddq = ca.solve(M, tau - C @ dq - G)
+        acc = ca.SX.sym("ddq", _N)
         return CasadiModel(
             M=ca.Function("M", [q], [M], ["q"], ["M"]),
             C=ca.Function("C", [q, dq], [C], ["q", "dq"], ["C"]),
             G=ca.Function("G", [q], [G], ["q"], ["G"]),
+            bias=ca.Function("bias", [q, dq], [C @ dq + G], ["q", "dq"], ["bias"]),
+            inverse=ca.Function("inverse", [q, dq, acc], [C @ dq + G + M @ acc], ["q", "dq", "ddq"], ["tau"]),
             fd=ca.Function("fd", [q, dq, tau], [ddq], ["q", "dq", "tau"], ["ddq"]),
         )
 

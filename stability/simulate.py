@@ -52,8 +52,11 @@ Numerics
   the grid torque shows no chattering at all. ``tanh`` switching is smooth and is not held (RK4
   keeps order 4).
 * Backends: ``jit`` (each chunk, the ``mapaccum`` of the RK4 step, generated as C and compiled
-  with the system C compiler, ``-O2 -ffp-contract=off -fno-fast-math``: no ``-march=native``, no FMA
-  contraction, so results are bit for bit those of the virtual machine; tested; the library and the
+  with the system C compiler, ``-O1 -ffp-contract=off -fno-fast-math``: no ``-march=native``, no FMA
+  contraction, so results are bit for bit those of the virtual machine; tested; ``-O1`` because
+  ``-O2``/``-O3`` compile the UR5 network 1.4–2× longer and run it no faster, docs/urdf.md; one
+  robot's controller and plant are one Function called by every robot and stage, so the C holds
+  it once; the library and the
   serialised step are kept in the on-disk cache, :mod:`stability.casadi_cache`), ``vm`` (CasADi's
   SX virtual machine), ``numpy`` (an independent plain NumPy implementation of the same
   equations, step by step, model from ``sympy.lambdify``, for checking). ``auto`` uses ``jit``
@@ -120,7 +123,7 @@ __all__ = [
 KINDS = ("sosmc", "smc", "passive")  # passive: zero torque (plant checks)
 RK4_BOUND = 2.5
 _FREE_CHUNK = 250  # steps per chunk when tau = 0 (no delay to bound the chunk)
-JIT_FLAGS = ("-O2", "-ffp-contract=off", "-fno-fast-math")
+JIT_FLAGS = ("-O1", "-ffp-contract=off", "-fno-fast-math")
 
 
 # --------------------------------------------------------------------------------------------
@@ -278,7 +281,46 @@ def _sgn(plan: _Plan, x: Any, width: float) -> Any:
     return ca.sign(x) if plan.switching == "sign" else ca.tanh(x / width)
 
 
-def _casadi_rhs(plan: _Plan, held: bool) -> ca.Function:
+def _robot_dynamics(plan: _Plan) -> ca.Function:
+    r"""``dynamics(q, dq, qm, dqm, u) -> (tau, ddq)`` of one robot: the controller's torque from the
+    measured state ``qm, dqm`` and the commanded acceleration ``u``, then the plant's acceleration.
+
+    .. math:: \tau = \hat C(q_m, \dot q_m)\dot q_m + \hat G(q_m) + \hat M(q_m)\,u
+              \ (\text{clipped to the torque limit}),\qquad
+              \ddot q = M(q)^{-1}(\tau - C(q, \dot q)\dot q - G(q)),
+
+    and :math:`\tau = 0` for the passive plant. Noise-free plans ignore ``qm, dqm`` (they equal
+    ``q, dq``), so CSE shares what the controller and the plant both evaluate. The torque is never
+    formed with the n×n matrix :math:`\hat C`: with an exact model measured exactly it is the
+    bias plus :math:`M u` (the plant evaluates both anyway); otherwise one inverse-dynamics pass
+    (recursive Newton–Euler for a URDF arm) costs less than :math:`\hat M` and the bias apart.
+
+    The Function is ``never_inline``: every robot and RK4 stage calls this one Function, so the
+    generated C holds it once instead of ``4p`` inlined copies (the UR5 network's compile time).
+    """
+    # imported here: a compiled simulator from the cache needs neither sympy nor the model
+    from stability.model import derive_model
+
+    n = plan.n
+    plant = derive_model(plan.robot).casadi
+    est = derive_model(plan.model_robot).casadi
+    q, dq, qm, dqm, u = (ca.SX.sym(name, n) for name in ("q", "dq", "qm", "dqm", "u"))
+    mq, mdq = (qm, dqm) if plan.noisy else (q, dq)
+    if plan.kind == "passive":
+        tau = ca.SX.zeros(n)
+    elif not plan.noisy and plan.model_robot == plan.robot:
+        tau = est.bias(mq, mdq) + ca.mtimes(est.M(mq), u)
+    else:
+        tau = est.inverse(mq, mdq, u)
+    if plan.torque_limit is not None:
+        lim = ca.DM(plan.torque_limit)
+        tau = ca.fmin(ca.fmax(tau, -lim), lim)
+    ddq = plant.fd(q, dq, tau)
+    return ca.Function("dynamics", [q, dq, qm, dqm, u], ca.cse([tau, ddq]), ["q", "dq", "qm", "dqm", "u"],
+                       ["tau", "ddq"], {"never_inline": True})
+
+
+def _casadi_rhs(plan: _Plan, held: bool, dynamics: ca.Function) -> ca.Function:
     """``rhs(x, t, td, Dq, Ddq, nf, sw) -> (xdot, tau, s, switch)``; ``Dq, Ddq`` measured delayed q, dq.
 
     ``td`` is the delayed time :math:`t_d = t - \\tau(t)` at which ``Dq, Ddq`` were taken (the
@@ -291,14 +333,10 @@ def _casadi_rhs(plan: _Plan, held: bool) -> ca.Function:
 
     ``switch`` is the value of ``sgn(.)`` at this state; with ``held`` and ``sign`` switching the
     function uses the input ``sw`` instead (the value held from the step's first stage).
+    ``dynamics`` is :func:`_robot_dynamics` of the plan.
     """
     p, n = plan.p, plan.n
     width = plan.state  # q, dq, z, sigma per robot
-    # imported here: a compiled simulator from the cache needs neither sympy nor the model
-    from stability.model import derive_model
-
-    plant = derive_model(plan.robot).casadi
-    est = derive_model(plan.model_robot).casadi
     x = ca.SX.sym("x", width * p)
     t = ca.SX.sym("t")
     td = ca.SX.sym("td")
@@ -365,15 +403,8 @@ def _casadi_rhs(plan: _Plan, held: bool) -> ca.Function:
         else:
             dsigma = ca.SX.zeros(n)
             own = ca.SX.zeros(n)
-            u = None
-        if u is None:
-            tau = ca.SX.zeros(n)
-        else:
-            tau = ca.mtimes(est.C(qm[i], dqm[i]), dqm[i]) + est.G(qm[i]) + ca.mtimes(est.M(qm[i]), u)
-        if plan.torque_limit is not None:
-            lim = ca.DM(plan.torque_limit)
-            tau = ca.fmin(ca.fmax(tau, -lim), lim)
-        ddq = plant.fd(qs[i], dqs[i], tau)
+            u = ca.SX.zeros(n)  # unused: the passive plant applies no torque
+        tau, ddq = dynamics(qs[i], dqs[i], qm[i], dqm[i], u)
         out_x.append(ca.vertcat(dqs[i], ddq, xi, dsigma))
         out_tau.append(tau)
         out_s.append(s)
@@ -473,11 +504,15 @@ def _file_digest(path: str) -> str:
 
 
 @lru_cache(maxsize=16)
-def _compile(plan: _Plan, backend: str) -> _Compiled:
+def _compile(plan: _Plan, backend: str, urdf_digest: str | None) -> _Compiled:
+    """The compiled simulator of ``plan``; ``urdf_digest`` is the SHA-256 of the plan's URDF file.
+
+    A URDF arm is named by its path in the plan, so the file's content hash is part of both keys
+    (this in-process cache and the on-disk one): a file edited between two runs is derived anew.
+    """
     start = time.perf_counter()
     # The step and grid Functions come from the on-disk cache (no sympy derivation on a hit).
-    # a URDF arm is named by its path in the plan: its content hash keeps a cached simulator honest
-    urdf = {} if plan.robot.urdf is None else {"urdf": _file_digest(plan.robot.urdf)}
+    urdf = {} if urdf_digest is None else {"urdf": urdf_digest}
     fns, digest = casadi_cache.functions(
         "simulator",
         {"plan": plan, **urdf},
@@ -493,8 +528,9 @@ def _compile(plan: _Plan, backend: str) -> _Compiled:
 
 def _step_functions(plan: _Plan, backend: str) -> dict[str, ca.Function]:
     """The RK4 step and the grid evaluation of ``plan`` (SX Functions, built from the derived model)."""
-    rhs = _casadi_rhs(plan, held=False)
-    rhs_held = _casadi_rhs(plan, held=True)
+    dynamics = _robot_dynamics(plan)
+    rhs = _casadi_rhs(plan, False, dynamics)
+    rhs_held = _casadi_rhs(plan, True, dynamics)
     p, n, h = plan.p, plan.n, plan.h
     width = plan.state  # q, dq, z, sigma per robot
     pn = p * n
@@ -541,18 +577,19 @@ def _select_backend(plan: _Plan, backend: str) -> _Compiled:
     # The compiled step reads the delayed times as inputs, so it does not depend on tau itself
     # (only on the chunk length): runs at different delays with equal chunks share one compile.
     plan = dataclasses.replace(plan, delay=0.0)
+    urdf = None if plan.robot.urdf is None else _file_digest(plan.robot.urdf)
     if backend == "vm":
-        return _compile(plan, "vm")
+        return _compile(plan, "vm", urdf)
     if backend == "jit":
         if not _compiler_available():
             raise ConfigError("backend: expected a C compiler (gcc/cc) on PATH for 'jit', found none")
-        return _compile(plan, "jit")
+        return _compile(plan, "jit", urdf)
     if _compiler_available():
         try:
-            return _compile(plan, "jit")
+            return _compile(plan, "jit", urdf)
         except ComputationError:
             pass  # compiler present but unusable: the virtual machine computes the same numbers
-    return _compile(plan, "vm")
+    return _compile(plan, "vm", urdf)
 
 
 # --------------------------------------------------------------------------------------------

@@ -6,11 +6,12 @@ are degrees of freedom; a fixed joint merges its child body into its parent (mas
 and inertia by the parallel-axis theorem, rotated into the parent's frame). Mimic joints, closed
 loops and trees with more than one moving chain are refused with a one-line :class:`ConfigError`.
 
-The model: successive homogeneous transforms, geometric Jacobians of every body's centre of mass
-and angular velocity, :math:`M = \\sum_k m_k J_{v,k}^\\top J_{v,k} + J_{\\omega,k}^\\top R_k I_k
-R_k^\\top J_{\\omega,k}` (the Hessian of the kinetic energy), :math:`C` by Christoffel symbols and
-:math:`G = \\partial U/\\partial q`, built in CasADi's SX graph with floats (so the property
-checks run at random states, not exactly). Origin entries below ``1e-14`` (``cos(pi/2)`` of a
+The model: recursive Newton–Euler (RNEA) in body frames, built in CasADi's SX graph with floats
+(so the property checks run at random states, not exactly): the inverse dynamics
+:math:`M\\ddot q + C\\dot q + G`, the bias :math:`C\\dot q + G`, :math:`G`, and :math:`M` as the
+coefficients of RNEA in :math:`\\ddot q` (the same matrix as the Hessian in :math:`\\dot q` of the
+kinetic energy :math:`\\tfrac12\\sum_k m_k v_{c,k}^\\top v_{c,k} + \\omega_k^\\top I_k \\omega_k`);
+:math:`C` by Christoffel symbols of :math:`M`. Origin entries below ``1e-14`` (``cos(pi/2)`` of a
 rounded ``pi/2``) are set to zero, a change far below the 1e-9 cross-check with Pinocchio.
 """
 
@@ -27,7 +28,7 @@ from typing import TYPE_CHECKING
 import casadi as ca
 import numpy as np
 
-from stability.casadi_model import CasadiModel
+from stability.casadi_model import CasadiModel, spd_solve
 from stability.exceptions import ConfigError
 
 if TYPE_CHECKING:
@@ -363,28 +364,31 @@ def parse_urdf(path: str | Path, base: str | None = None, tip: str | None = None
 
 @dataclass(frozen=True)
 class UrdfSymbolic:
-    """M(q), C(q, q̇), G(q) of a chain as CasADi SX expressions, and the CasADi functions of them."""
+    """M(q), C(q, q̇), G(q) and the inverse dynamics of a chain as CasADi SX expressions, and the
+    CasADi functions of them."""
 
     n: int
     q: ca.SX
     dq: ca.SX
+    ddq: ca.SX
     M: ca.SX
     C: ca.SX
     G: ca.SX
+    inverse: ca.SX  # RNEA(q, q̇, q̈) with gravity: M q̈ + C q̇ + G
+    bias: ca.SX  # RNEA(q, q̇, 0) with gravity: C q̇ + G
     seconds: float
 
     @cached_property
     def casadi(self) -> CasadiModel:
         tau = ca.SX.sym("tau", self.n)
-        # C q̇ = Ṁ q̇ − ½ ∂(q̇ᵀ M q̇)/∂q (the same vector as C @ q̇, C Christoffel), with fewer operations
-        dq = self.dq
-        coriolis = ca.jtimes(self.M, self.q, dq) @ dq - 0.5 * ca.gradient(ca.dot(dq, self.M @ dq), self.q)
-        ddq = ca.solve(self.M, tau - coriolis - self.G)
+        q, dq = self.q, self.dq
         return CasadiModel(
-            M=ca.Function("M", [self.q], [self.M], ["q"], ["M"]),
-            C=ca.Function("C", [self.q, self.dq], [self.C], ["q", "dq"], ["C"]),
-            G=ca.Function("G", [self.q], [self.G], ["q"], ["G"]),
-            fd=ca.Function("fd", [self.q, self.dq, tau], [ddq], ["q", "dq", "tau"], ["ddq"]),
+            M=ca.Function("M", [q], [self.M], ["q"], ["M"]),
+            C=ca.Function("C", [q, dq], [self.C], ["q", "dq"], ["C"]),
+            G=ca.Function("G", [q], [self.G], ["q"], ["G"]),
+            bias=ca.Function("bias", [q, dq], [self.bias], ["q", "dq"], ["bias"]),
+            inverse=ca.Function("inverse", [q, dq, self.ddq], [self.inverse], ["q", "dq", "ddq"], ["tau"]),
+            fd=ca.Function("fd", [q, dq, tau], [spd_solve(self.M, tau - self.bias)], ["q", "dq", "tau"], ["ddq"]),
         )
 
 
@@ -394,58 +398,121 @@ def _axis_rotation(axis: np.ndarray, q: ca.SX) -> ca.SX:
     return ca.SX(np.eye(3)) + ca.sin(q) * ca.SX(k) + (1 - ca.cos(q)) * ca.SX(k @ k)
 
 
-def derive_urdf(chain: Chain, gravity: float = 9.81) -> UrdfSymbolic:
-    r"""M(q), C(q, q̇), G(q) of ``chain`` with gravity ``gravity`` along −z of the base frame.
+@dataclass(frozen=True)
+class _Link:
+    """Joint k's frame in its parent's: rotation ``R`` (SX), origin ``p`` (SX, parent coordinates),
+    axis ``a`` (the same vector in both frames), and the body it moves."""
 
-    Derived in CasADi's SX graph (symbolic, with shared subexpressions): sympy's automatic
-    distribution of floats over sums made the same derivation take minutes for three random
-    joints. :math:`C` is the Christoffel matrix of :math:`M` (CasADi derivatives of :math:`M\dot q`),
-    :math:`G` the gradient of :math:`U = \sum_k m_k g z_{c,k}`.
+    R: ca.SX
+    p: ca.SX
+    a: np.ndarray
+    prismatic: bool
+    body: Body
+
+
+def _links(chain: Chain, q: ca.SX) -> list[_Link]:
+    out = []
+    for k, joint in enumerate(chain.joints):
+        To = np.array(joint.origin)
+        To[np.abs(To) < _SNAP] = 0.0
+        Ro, to, a = To[:3, :3], To[:3, 3], np.array(joint.axis)
+        if joint.kind == "prismatic":
+            R, p = ca.SX(Ro), ca.SX(to) + ca.SX(Ro @ a) * q[k]
+        else:
+            R, p = ca.SX(Ro) @ _axis_rotation(a, q[k]), ca.SX(to)
+        out.append(_Link(R, p, a, joint.kind == "prismatic", joint.body))
+    return out
+
+
+def _rnea(links: list[_Link], dq: ca.SX, ddq: ca.SX, gravity: float) -> ca.SX:
+    r"""Recursive Newton–Euler in body frames: the joint forces :math:`M\ddot q + C\dot q + G`.
+
+    Outward: angular velocity :math:`\omega`, its rate :math:`\dot\omega` and the linear
+    acceleration :math:`a` of each frame's origin, starting from :math:`a_0 = (0, 0, g)` (gravity
+    along −z as an upward acceleration of the base); per body the Newton and Euler terms
+    :math:`F = m a_c`, :math:`N = I\dot\omega + \omega\times I\omega` about its centre of mass.
+    Inward: the force :math:`f` and moment :math:`n` each body receives through its joint,
+    projected on the joint axis (moment for a revolute joint, force for a prismatic one).
+    Constant zeros fold away in the SX graph, so setting ``dq``, ``ddq`` or ``gravity`` to zero
+    gives the short expressions of M's columns, the bias or G.
+    """
+    w = ca.SX.zeros(3)
+    dw = ca.SX.zeros(3)
+    acc = ca.SX(np.array([0.0, 0.0, gravity]))
+    terms = []
+    for k, link in enumerate(links):
+        R, p, a = link.R, link.p, ca.SX(link.a)
+        lin = acc + ca.cross(dw, p) + ca.cross(w, ca.cross(w, p))  # the origin's acceleration, parent frame
+        w_in = R.T @ w
+        if link.prismatic:
+            w, dw = w_in, R.T @ dw
+            acc = R.T @ lin + 2.0 * ca.cross(w, a * dq[k]) + a * ddq[k]
+        else:
+            w = w_in + a * dq[k]
+            dw = R.T @ dw + a * ddq[k] + ca.cross(w_in, a * dq[k])
+            acc = R.T @ lin
+        c = ca.SX(np.array(link.body.com))
+        inertia = ca.SX(np.array(link.body.inertia))
+        F = link.body.mass * (acc + ca.cross(dw, c) + ca.cross(w, ca.cross(w, c)))
+        N = inertia @ dw + ca.cross(w, inertia @ w)
+        terms.append((F, N, c))
+    n = len(links)
+    tau: list[ca.SX] = [ca.SX(0)] * n
+    f = m = ca.SX.zeros(3)
+    for k in reversed(range(n)):
+        F, N, c = terms[k]
+        if k + 1 < n:
+            child = links[k + 1]
+            f_child = child.R @ f
+            m = N + child.R @ m + ca.cross(c, F) + ca.cross(child.p, f_child)
+            f = F + f_child
+        else:
+            m = N + ca.cross(c, F)
+            f = F
+        a = ca.SX(links[k].a)
+        tau[k] = ca.dot(a, f) if links[k].prismatic else ca.dot(a, m)
+    return ca.vertcat(*tau)
+
+
+def derive_urdf(chain: Chain, gravity: float = 9.81) -> UrdfSymbolic:
+    r"""M(q), C(q, q̇), G(q) and the inverse dynamics of ``chain``, gravity ``gravity`` along −z
+    of the base frame.
+
+    Derived in CasADi's SX graph (symbolic, with shared subexpressions) by recursive Newton–Euler
+    (:func:`_rnea`): the inverse dynamics :math:`\tau = \mathrm{RNEA}(q, \dot q, \ddot q)`, the
+    bias :math:`C\dot q + G = \mathrm{RNEA}(q, \dot q, 0)`, :math:`G = \mathrm{RNEA}(q, 0, 0)` and
+    :math:`M = \partial\,\mathrm{RNEA}(q, 0, \ddot q)/\partial\ddot q` without gravity (the
+    coefficients of a linear function: exact, not a finite difference; its lower triangle mirrored). :math:`C` is the
+    Christoffel matrix of this :math:`M` (CasADi derivatives of :math:`M\dot q`); only the model
+    command and the skew-symmetry check use it, the simulator uses the RNEA vectors. Sympy's
+    automatic distribution of floats over sums made a symbolic derivation take minutes for three
+    random joints.
     """
     start = time.perf_counter()
     n = chain.n
     q = ca.SX.sym("q", n)
     dq = ca.SX.sym("dq", n)
-    R = ca.SX(np.eye(3))
-    o = ca.SX.zeros(3, 1)
-    axes: list[ca.SX] = []
-    origins: list[ca.SX] = []
-    M = ca.SX.zeros(n, n)
-    U = ca.SX(0)
-    for k, joint in enumerate(chain.joints):
-        To = np.array(joint.origin)
-        To[np.abs(To) < _SNAP] = 0.0
-        o = o + R @ ca.SX(To[:3, 3])
-        R = R @ ca.SX(To[:3, :3])
-        a = np.array(joint.axis)
-        z = R @ ca.SX(a)
-        if joint.kind == "prismatic":
-            o = o + z * q[k]
-        else:
-            R = R @ _axis_rotation(a, q[k])
-        axes.append(z)
-        origins.append(o)
-        body = joint.body
-        c = o + R @ ca.SX(np.array(body.com))
-        Jv = ca.SX.zeros(3, n)
-        Jw = ca.SX.zeros(3, n)
-        for j in range(k + 1):
-            if chain.joints[j].kind == "prismatic":
-                Jv[:, j] = axes[j]
-            else:
-                Jv[:, j] = ca.cross(axes[j], c - origins[j])
-                Jw[:, j] = axes[j]
-        inertia_world = R @ ca.SX(np.array(body.inertia)) @ R.T
-        M = M + body.mass * (Jv.T @ Jv) + Jw.T @ inertia_world @ Jw
-        U = U + body.mass * gravity * c[2]
+    ddq = ca.SX.sym("ddq", n)
+    zero = ca.SX.zeros(n)
+    links = _links(chain, q)
+    inverse = _rnea(links, dq, ddq, gravity)
+    bias = _rnea(links, dq, zero, gravity)
+    G = _rnea(links, zero, zero, gravity)
+    # Column j of M is RNEA(q, 0, e_j) without gravity; its rows i >= j need only the bodies from
+    # joint j outwards, so the lower triangle mirrored (M is symmetric) costs 0.7 of the full matrix
+    # for UR5 (dead-code elimination drops what the rows above the diagonal would add).
+    columns = ca.jacobian(_rnea(links, zero, ddq, 0.0), ddq)
+    M = ca.SX(n, n)
+    for i in range(n):
+        for j in range(n):
+            M[i, j] = columns[max(i, j), min(i, j)]
     # The Christoffel sum C_kj = ½ Σ_i (∂M_kj/∂q_i + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇_i, term by term:
     # Σ_i ∂M_kj/∂q_i q̇_i = Ṁ_kj, Σ_i ∂M_ki/∂q_j q̇_i = J_kj and (M symmetric) Σ_i ∂M_ij/∂q_k q̇_i = J_jk
     # with J = ∂(M q̇)/∂q. Derivatives of M q̇ instead of n² of M: about half the operations for UR5.
     Mdot = ca.jtimes(M, q, dq)
     J = ca.jacobian(M @ dq, q)
     C = 0.5 * (Mdot + J - J.T)
-    G = ca.gradient(U, q)
-    return UrdfSymbolic(n, q, dq, M, C, G, time.perf_counter() - start)
+    return UrdfSymbolic(n, q, dq, ddq, M, C, G, inverse, bias, time.perf_counter() - start)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -565,7 +632,8 @@ def _build(path: str, base: str | None, tip: str | None, gravity: float,
     mdot = ca.Function("Mdot", [sym.q, sym.dq], [ca.jtimes(sym.M, sym.q, sym.dq)], ["q", "dq"], ["Mdot"])
     return {
         "chain": chain,
-        "functions": {k: getattr(f, k).serialize() for k in ("M", "C", "G", "fd")} | {"Mdot": mdot.serialize()},
+        "functions": {k: getattr(f, k).serialize() for k in ("M", "C", "G", "bias", "inverse", "fd")}
+        | {"Mdot": mdot.serialize()},
         "seconds": sym.seconds,
     }
 
@@ -590,5 +658,6 @@ def load_urdf_model(path: str | Path, base: str | None = None, tip: str | None =
                         sources=("stability.urdf",), libraries=("casadi",))
     fs = {k: ca.Function.deserialize(v) for k, v in entry["functions"].items()}
     return UrdfModel(chain=entry["chain"], gravity=float(gravity),
-                     casadi=CasadiModel(M=fs["M"], C=fs["C"], G=fs["G"], fd=fs["fd"]), mdot=fs["Mdot"],
+                     casadi=CasadiModel(**{k: fs[k] for k in ("M", "C", "G", "bias", "inverse", "fd")}),
+                     mdot=fs["Mdot"],
                      derivation_seconds=entry["seconds"])
