@@ -18,8 +18,14 @@ Prints
   interpreter; target <= 10 s) and loaded from the on-disk cache (fresh interpreter, private cache
   directory filled by a first run; target <= 0.5 s), each split into imports and model time;
 * ``--simulate``: 3 networked UR5 arms (examples/ur5.toml, symmetric protocol), 10 s at 1 kHz with
-  the JIT backend: simulated seconds per wall-clock second (target >= 100x real time), and the
-  compile time apart.
+  the JIT backend: simulated seconds per wall-clock second (target >= 100x real time), the CPU
+  time of the run, and the cold compile time apart (private cache directory), each for the
+  simulator as it is ("after") and for the code path before issue 14 rebuilt in this process
+  ("before": the controller's torque with the n×n Christoffel matrix, C q̇ + G + M u, the plant's
+  Coriolis vector by CasADi AD and CasADi's generic solve, every robot and RK4 stage inlined,
+  ``-O2``); the built-in 3-DOF paper network as a control (its dynamics are the same formulas
+  both ways, so only inlining and flags differ). Load averages are printed with each run: the
+  machine is shared.
 """
 
 from __future__ import annotations
@@ -139,14 +145,87 @@ def urdf_load(path: Path, cache_dir: str | None) -> tuple[float, float, int]:
     return float(t), float(imports), int(n)
 
 
-def ur5_simulation(duration: float) -> tuple[float, float, float]:
-    """(real-time factor, wall s, compile s) of 3 networked UR5 arms, JIT backend."""
-    from stability.config import load_config
-    from stability.simulate import simulate
+def _christoffel_dynamics(plan):
+    """The robot dynamics of the simulator before issue 14 (see the module docstring), inlined."""
+    import casadi as ca
 
-    cfg = load_config(ROOT / "examples" / "ur5.toml")
-    run = simulate(cfg, protocol="symmetric", duration=duration, backend="jit")
-    return duration / run.wall_time, run.wall_time, run.compile_time
+    from stability.model import derive_model
+
+    n = plan.n
+    plant = derive_model(plan.robot).casadi
+    est = derive_model(plan.model_robot).casadi
+    q, dq, qm, dqm, u = (ca.SX.sym(name, n) for name in ("q", "dq", "qm", "dqm", "u"))
+    mq, mdq = (qm, dqm) if plan.noisy else (q, dq)
+    tau = ca.SX.zeros(n) if plan.kind == "passive" else (
+        ca.mtimes(est.C(mq, mdq), mdq) + est.G(mq) + ca.mtimes(est.M(mq), u))
+    if plan.torque_limit is not None:
+        lim = ca.DM(plan.torque_limit)
+        tau = ca.fmin(ca.fmax(tau, -lim), lim)
+    if plan.robot.urdf is None:
+        ddq = plant.fd(q, dq, tau)  # the built-in arm's fd is unchanged
+    else:
+        M = plant.M(q)
+        coriolis = ca.jtimes(M, q, dq) @ dq - 0.5 * ca.gradient(ca.dot(dq, M @ dq), q)
+        ddq = ca.solve(M, tau - coriolis - plant.G(q))
+    return ca.Function("dynamics", [q, dq, qm, dqm, u], [tau, ddq])
+
+
+def network_simulation(config: Path | None, duration: float, before: bool, cache_dir: str) -> dict[str, float]:
+    """Real-time factor, wall and CPU seconds of the run, cold compile seconds, load average."""
+    import importlib
+    import time
+
+    from stability.config import load_config
+
+    sim = importlib.import_module("stability.simulate")
+    saved = sim._robot_dynamics, sim.JIT_FLAGS, os.environ.get("STABILITY_CACHE_DIR")
+    cpu: list[float] = []
+    run_casadi = sim._run_casadi
+
+    def timed(*args, **kwargs):
+        c0 = time.process_time()
+        out = run_casadi(*args, **kwargs)
+        cpu.append(time.process_time() - c0)
+        return out
+
+    os.environ["STABILITY_CACHE_DIR"] = cache_dir  # a private cache: the compile is cold
+    sim._compile.cache_clear()
+    sim._run_casadi = timed
+    if before:
+        sim._robot_dynamics, sim.JIT_FLAGS = _christoffel_dynamics, ("-O2", *saved[1][1:])
+    try:
+        cfg = load_config(config)
+        run = sim.simulate(cfg, protocol="symmetric", duration=duration, backend="jit")
+    finally:
+        sim._robot_dynamics, sim.JIT_FLAGS, sim._run_casadi = saved[0], saved[1], run_casadi
+        if saved[2] is None:
+            os.environ.pop("STABILITY_CACHE_DIR")
+        else:
+            os.environ["STABILITY_CACHE_DIR"] = saved[2]
+        sim._compile.cache_clear()
+    return {"rt": duration / run.wall_time, "wall": run.wall_time, "cpu": cpu[0], "compile": run.compile_time,
+            "load": os.getloadavg()[0]}
+
+
+def simulation_report(duration: float) -> None:
+    import tempfile
+
+    print(f"networked arms, {duration:g} s at 1 kHz, jit, symmetric protocol (target for 3 x UR5: >= 100x real "
+          "time); cold compile in a private cache")
+    print(f"  {'network':12s} {'code':7s} {'real time':>10s} {'wall':>8s} {'cpu':>8s} {'compile':>8s} {'load':>5s}")
+    for name, config in (("3 x UR5", ROOT / "examples" / "ur5.toml"), ("3 x paper", None)):
+        rows = {}
+        for label in ("before", "after"):
+            with tempfile.TemporaryDirectory() as cache_dir:
+                r = network_simulation(config, duration, label == "before", cache_dir)
+            rows[label] = r
+            print(f"  {name:12s} {label:7s} {r['rt']:9.1f}x {r['wall']:7.3f}s {r['cpu']:7.3f}s {r['compile']:7.1f}s "
+                  f"{r['load']:5.2f}", flush=True)
+        b, a = rows["before"], rows["after"]
+        flag = "" if name != "3 x UR5" else ("  ok" if a["rt"] >= 100 else "  SLOWER THAN TARGET")
+        print(f"  {name:12s} after/before: run {b['wall'] / a['wall']:.1f}x faster (cpu {b['cpu'] / a['cpu']:.1f}x), "
+              f"compile {b['compile'] / a['compile']:.1f}x faster{flag}")
+    print()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -154,13 +233,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--calls", type=int, default=10_000, help="calls per timing repeat (default 10000)")
     parser.add_argument("--batch", type=int, default=1000, help="states per batched call (default 1000)")
     parser.add_argument("--simulate", type=float, default=0.0, metavar="SECONDS",
-                        help="also simulate 3 networked UR5 arms for SECONDS (10 for the target)")
+                        help="also simulate 3 networked UR5 arms and the paper network for SECONDS (10 for the target)")
     args = parser.parse_args(argv)
     if args.simulate > 0:
-        rt, wall, comp = ur5_simulation(args.simulate)
-        flag = "ok" if rt >= 100 else "SLOWER THAN TARGET"
-        print(f"3 x UR5, {args.simulate:g} s at 1 kHz, jit: {rt:.1f}x real time (wall {wall:.2f} s, "
-              f"compile {comp:.1f} s; target >= 100x)  {flag}")
+        simulation_report(args.simulate)
 
     import tempfile
 

@@ -39,23 +39,24 @@ class CasadiModel:
 def spd_solve(M: ca.SX, b: ca.SX) -> ca.SX:
     r"""``M⁻¹ b`` for a symmetric positive definite ``M`` by a symbolic :math:`LDL^T` factorisation.
 
-    No pivoting (M ≻ 0 needs none) and no square roots; only the lower triangle of ``M`` is read.
-    For a 6×6 matrix this is about a third of the operations of CasADi's generic symbolic
-    ``solve`` (a QR factorisation).
+    No pivoting (M ≻ 0 needs none) and no square roots; only the lower triangle of ``M`` is read;
+    one division per pivot (its reciprocal multiplies the rest). For a 6×6 matrix this is about a
+    third of the operations of CasADi's generic symbolic ``solve`` (a QR factorisation).
     """
     n = M.shape[0]
     L = [[None] * n for _ in range(n)]
-    D = []
+    D, inv = [], []
     for j in range(n):
         d = M[j, j]
         for k in range(j):
             d = d - L[j][k] * L[j][k] * D[k]
         D.append(d)
+        inv.append(1.0 / d)
         for i in range(j + 1, n):
             s = M[i, j]
             for k in range(j):
                 s = s - L[i][k] * L[j][k] * D[k]
-            L[i][j] = s / d
+            L[i][j] = s * inv[j]
     y = []
     for i in range(n):
         s = b[i]
@@ -64,7 +65,7 @@ def spd_solve(M: ca.SX, b: ca.SX) -> ca.SX:
         y.append(s)
     x = [None] * n
     for i in reversed(range(n)):
-        s = y[i] / D[i]
+        s = y[i] * inv[i]
         for k in range(i + 1, n):
             s = s - L[k][i] * x[k]
         x[i] = s

@@ -786,6 +786,18 @@ class _History:
         B = self.f.shape[0]
         if N == 0:  # no delay: the integrator reads its own current state, these are unused
             return np.zeros((B, L, 6, self.plan.p, self.plan.n))
+        if k0 >= N:  # every delayed step is stored: contiguous slices, the same numbers
+            m0 = k0 - N
+            qs, qe = self.q[:, m0 : m0 + L], self.q[:, m0 + 1 : m0 + L + 1]
+            vs, ve = self.dq[:, m0 : m0 + L], self.dq[:, m0 + 1 : m0 + L + 1]
+            as_, ae = self.ddq[:, m0 : m0 + L], self.ddq[:, m0 + 1 : m0 + L + 1]
+            qm = 0.5 * (qs + qe) + (h / 8.0) * (vs - ve)
+            vm = 0.5 * (vs + ve) + (h / 8.0) * (as_ - ae)
+            if not self.plan.noisy:  # unit factors: x * 1.0 is x
+                return np.stack([qs, qm, qe, vs, vm, ve], axis=2)
+            fm = self.f[:, m0 : m0 + L]
+            fq, fv = fm[:, :, :, 0, :], fm[:, :, :, 1, :]
+            return np.stack([qs * fq, qm * fq, qe * fq, vs * fv, vm * fv, ve * fv], axis=2)
         m = np.arange(k0 - N, k0 - N + L)
         valid = (m >= 0)[None, :, None, None]
         mc = np.clip(m, 0, None)

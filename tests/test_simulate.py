@@ -469,3 +469,34 @@ def test_random_profile_is_seeded_per_run_and_batches_equal_single_runs(paper):
     tau = single.delay_signal
     assert tau.min() >= 0.1 - 1e-12 and tau.max() <= 0.3 + 1e-12
     assert np.max(np.abs(np.diff(tau))) <= 0.5 * single.step * (1 + 1e-9)  # the rate bound on the grid
+
+
+def test_urdf_edited_between_two_runs_is_simulated_anew(tmp_path, monkeypatch):
+    """The in-process compiled simulator is keyed by the URDF's content, not its path.
+
+    With the path as the key (the cache before issue 14, checked on commit e4b0627) the second run
+    repeated the first exactly and the first assertion failed.
+    """
+    from pathlib import Path
+
+    monkeypatch.setenv("STABILITY_CACHE_DIR", str(tmp_path / "cache"))
+    examples = Path(__file__).parents[1] / "examples"
+    toml = (examples / "planar2.toml").read_text()
+    text = (examples / "planar2.urdf").read_text()
+    # the upper arm's centre of mass moved outwards (not its mass: the configuration holds the
+    # masses it read, the geometry comes from the file)
+    moved = text.replace('<origin xyz="0.25 0 0" rpy="0 0 0"/>', '<origin xyz="0.35 0 0" rpy="0 0 0"/>', 1)
+    assert moved != text
+    (tmp_path / "arm.toml").write_text(toml.replace("planar2.urdf", "arm.urdf"))
+    (tmp_path / "arm.urdf").write_text(text)
+    cfg = load_config(tmp_path / "arm.toml")
+    first = simulate(cfg, duration=0.3, backend="vm")
+    (tmp_path / "arm.urdf").write_text(moved)
+    second = simulate(cfg, duration=0.3, backend="vm")
+    assert np.abs(np.asarray(second.tau) - np.asarray(first.tau)).max() > 1e-3  # the edit is seen
+    # reference: the edited file under another name, never simulated before in this process
+    (tmp_path / "copy.toml").write_text(toml.replace("planar2.urdf", "copy.urdf"))
+    (tmp_path / "copy.urdf").write_text(moved)
+    fresh = simulate(load_config(tmp_path / "copy.toml"), duration=0.3, backend="vm")
+    for name in ("q", "dq", "tau"):
+        assert np.array_equal(getattr(second, name), getattr(fresh, name)), name

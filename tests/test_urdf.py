@@ -29,26 +29,42 @@ def _max_rel(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.abs(a - b).max() / max(np.abs(b).max(), 1e-300))
 
 
-def _compare(path: Path, states: int = 5, seed: int = 0) -> float:
-    """Largest relative disagreement with Pinocchio in M, C q̇ + G and G over random states."""
-    chain = parse_urdf(path)
-    f = derive_urdf(chain).casadi
+def _disagreements(f, path: Path, states: int, seed: int) -> dict[str, float]:
+    """Largest relative disagreement of each of our functions with Pinocchio over random states.
+
+    ``M`` against ``crba``; the Christoffel ``C q̇ + G`` and the simulator's ``bias`` against
+    ``nonLinearEffects``; ``G`` against ``computeGeneralizedGravity``; the simulator's inverse
+    dynamics (RNEA) against ``rnea`` and its forward dynamics against ``aba``.
+    """
     model = pin.buildModelFromUrdf(str(path))
     data = model.createData()
-    assert model.nv == chain.n
+    n = model.nv
     rng = np.random.default_rng(seed)
-    worst = 0.0
+    worst: dict[str, float] = {}
     for _ in range(states):
-        q = rng.uniform(-2, 2, chain.n)
-        dq = rng.normal(size=chain.n)
+        q, dq, ddq, tau = rng.uniform(-2, 2, n), rng.normal(size=n), rng.normal(size=n), rng.normal(size=n)
         qp = _pin_q(model, q)
-        M = np.array(f.M(q))
-        bias = np.array(f.C(q, dq)) @ dq + np.array(f.G(q)).ravel()
         Mp = pin.crba(model, data, qp)
         Mp = np.triu(Mp) + np.triu(Mp, 1).T  # crba fills the upper triangle
-        worst = max(worst, _max_rel(M, Mp), _max_rel(bias, pin.nonLinearEffects(model, data, qp, dq)),
-                    _max_rel(np.array(f.G(q)).ravel(), pin.computeGeneralizedGravity(model, data, qp)))
+        nle = pin.nonLinearEffects(model, data, qp, dq)
+        pairs = {
+            "M": (np.array(f.M(q)), Mp),
+            "C dq + G": (np.array(f.C(q, dq)) @ dq + np.array(f.G(q)).ravel(), nle),
+            "bias": (np.array(f.bias(q, dq)).ravel(), nle),
+            "G": (np.array(f.G(q)).ravel(), pin.computeGeneralizedGravity(model, data, qp)),
+            "inverse": (np.array(f.inverse(q, dq, ddq)).ravel(), pin.rnea(model, data, qp, dq, ddq)),
+            "fd": (np.array(f.fd(q, dq, tau)).ravel(), pin.aba(model, data, qp, dq, tau)),
+        }
+        for name, (ours, ref) in pairs.items():
+            worst[name] = max(worst.get(name, 0.0), _max_rel(ours, ref))
     return worst
+
+
+def _compare(path: Path, states: int = 5, seed: int = 0) -> float:
+    """Largest relative disagreement with Pinocchio over every function and random states."""
+    chain = parse_urdf(path)
+    assert pin.buildModelFromUrdf(str(path)).nv == chain.n
+    return max(_disagreements(derive_urdf(chain).casadi, path, states, seed).values())
 
 
 @pytest.mark.parametrize(("n", "seed"), [(2, 0), (3, 1)])
@@ -74,13 +90,9 @@ def test_comparison_detects_a_wrong_inertia(tmp_path: Path) -> None:
     bad = tmp_path / "bad.urdf"
     i = text.index('<mass value="') + len('<mass value="')
     bad.write_text(text[:i] + "9" + text[i:])  # a larger first mass
-    f = derive_urdf(parse_urdf(bad)).casadi
-    model = pin.buildModelFromUrdf(str(good))
-    data = model.createData()
-    q = np.array([0.3, -0.4, 0.5])
-    Mp = pin.crba(model, data, _pin_q(model, q))
-    Mp = np.triu(Mp) + np.triu(Mp, 1).T
-    assert _max_rel(np.array(f.M(q)), Mp) > 1e-3
+    worst = _disagreements(derive_urdf(parse_urdf(bad)).casadi, good, states=3, seed=0)
+    assert min(worst.values()) > 1e-3, worst  # every function sees it, the simulator's included
+    assert _compare(good) < 1e-9
 
 
 def test_fixed_joint_merge_equals_unmerged_pinocchio(tmp_path: Path) -> None:
@@ -273,13 +285,40 @@ def test_planar2_simulates() -> None:
 
 
 @pytest.mark.parametrize("path", EXAMPLES, ids=[p.stem for p in EXAMPLES])
-def test_forward_dynamics_matches_pinocchio_aba(path: Path) -> None:
-    """fd (the simulator's plant) against Pinocchio's articulated-body algorithm."""
-    f = derive_urdf(parse_urdf(path)).casadi
-    model = pin.buildModelFromUrdf(str(path))
-    data = model.createData()
-    rng = np.random.default_rng(5)
-    for _ in range(5):
-        q, dq, tau = rng.uniform(-2, 2, model.nv), rng.normal(size=model.nv), rng.normal(size=model.nv)
-        ref = pin.aba(model, data, _pin_q(model, q), dq, tau)
-        assert _max_rel(np.array(f.fd(q, dq, tau)).ravel(), ref) < 1e-9
+def test_simulator_functions_from_the_cache_match_pinocchio(path: Path, tmp_path: Path,
+                                                             monkeypatch: pytest.MonkeyPatch) -> None:
+    """What the simulator evaluates (bias, inverse dynamics, forward dynamics, M), as loaded from
+    the on-disk cache, against Pinocchio's nonLinearEffects, rnea, aba and crba."""
+    from stability.urdf import load_urdf_model
+
+    monkeypatch.setenv("STABILITY_CACHE_DIR", str(tmp_path / "cache"))
+    load_urdf_model(path)  # fills the cache
+    worst = _disagreements(load_urdf_model(path).casadi, path, states=8, seed=5)
+    assert max(worst.values()) < 1e-9, worst
+
+
+@pytest.mark.parametrize(("noise", "mass_scale"), [(0.0, None), (0.1, [1.2, 0.8, 1.1])])
+def test_paper_arm_urdf_simulates_like_the_builtin_arm(noise: float, mass_scale: list[float] | None) -> None:
+    """The paper's arm from its URDF through the simulator: the built-in geometry's trajectories.
+
+    Noise-free with an exact model the controller's torque is bias + M u; with noise and a
+    mismatched model it is one RNEA pass: both forms against the built-in's sympy C q̇ + G + M u.
+    """
+    from stability.config import load_config
+    from stability.simulate import simulate
+
+    builtin = load_config(None)
+    urdf = load_config(Path(__file__).parents[1] / "examples" / "paper_arm.toml")
+    if mass_scale is not None:
+        builtin, urdf = (c.with_overrides(controller={"mass_scale": mass_scale}) for c in (builtin, urdf))
+    runs = [simulate(c, duration=1.0, noise=noise, seed=2, backend="vm") for c in (builtin, urdf)]
+    for name in ("q", "dq", "tau"):
+        a, b = (np.asarray(getattr(r, name)) for r in runs)
+        # two derivations of the same model agree to ~1e-15; the margin leaves room for a sign
+        # switch decided differently by rounding, which has not happened here
+        assert _max_rel(b, a) < 1e-9, name
+    # control: the same comparison sees a 1 % heavier forearm
+    heavier = urdf.with_overrides(controller={"mass_scale": [1.0, 1.0, 1.01]})
+    other = simulate(heavier, duration=1.0, noise=noise, seed=2, backend="vm")
+    if mass_scale is None:
+        assert _max_rel(np.asarray(other.tau), np.asarray(runs[0].tau)) > 1e-6
