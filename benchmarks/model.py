@@ -21,11 +21,13 @@ Prints
   the JIT backend: simulated seconds per wall-clock second (target >= 100x real time), the CPU
   time of the run, and the cold compile time apart (private cache directory), each for the
   simulator as it is ("after") and for the code path before issue 14 rebuilt in this process
-  ("before": the controller's torque with the n×n Christoffel matrix, C q̇ + G + M u, the plant's
-  Coriolis vector by CasADi AD and CasADi's generic solve, every robot and RK4 stage inlined,
-  ``-O2``); the built-in 3-DOF paper network as a control (its dynamics are the same formulas
-  both ways, so only inlining and flags differ). Load averages are printed with each run: the
-  machine is shared.
+  ("before": M as the Hessian of the kinetic energy, the controller's torque with the n×n
+  Christoffel matrix, C q̇ + G + M u, the plant's Coriolis vector by CasADi AD and CasADi's generic
+  solve, every robot and RK4 stage inlined, ``-O2``; the old driver's delayed-input gathering
+  is not rebuilt, so the "before" runs a little faster than the code before issue 14 did); the
+  built-in 3-DOF paper network as a control (its dynamics are the same formulas both ways, so
+  only inlining, flags and the delayed-input gathering differ). Load averages are printed with
+  each run: the machine is shared.
 """
 
 from __future__ import annotations
@@ -145,6 +147,47 @@ def urdf_load(path: Path, cache_dir: str | None) -> tuple[float, float, int]:
     return float(t), float(imports), int(n)
 
 
+def _energy_model(spec):
+    """M, C, G of a URDF arm as built before issue 14: M the Hessian of the kinetic energy from the
+    centre-of-mass Jacobians, C its Christoffel matrix, G = dU/dq (CasADi Functions)."""
+    import casadi as ca
+
+    from stability.urdf import _SNAP, _axis_rotation, _scaled, parse_urdf
+
+    chain = _scaled(parse_urdf(spec.urdf, spec.base, spec.tip), spec.masses)
+    n = chain.n
+    q, dq = ca.SX.sym("q", n), ca.SX.sym("dq", n)
+    R, o = ca.SX(np.eye(3)), ca.SX.zeros(3, 1)
+    axes, origins = [], []
+    M, U = ca.SX.zeros(n, n), ca.SX(0)
+    for k, joint in enumerate(chain.joints):
+        To = np.array(joint.origin)
+        To[np.abs(To) < _SNAP] = 0.0
+        o = o + R @ ca.SX(To[:3, 3])
+        R = R @ ca.SX(To[:3, :3])
+        a = np.array(joint.axis)
+        z = R @ ca.SX(a)
+        if joint.kind == "prismatic":
+            o = o + z * q[k]
+        else:
+            R = R @ _axis_rotation(a, q[k])
+        axes.append(z)
+        origins.append(o)
+        c = o + R @ ca.SX(np.array(joint.body.com))
+        Jv, Jw = ca.SX.zeros(3, n), ca.SX.zeros(3, n)
+        for j in range(k + 1):
+            if chain.joints[j].kind == "prismatic":
+                Jv[:, j] = axes[j]
+            else:
+                Jv[:, j] = ca.cross(axes[j], c - origins[j])
+                Jw[:, j] = axes[j]
+        M = M + joint.body.mass * (Jv.T @ Jv) + Jw.T @ (R @ ca.SX(np.array(joint.body.inertia)) @ R.T) @ Jw
+        U = U + joint.body.mass * spec.gravity * c[2]
+    J = ca.jacobian(M @ dq, q)
+    C = 0.5 * (ca.jtimes(M, q, dq) + J - J.T)
+    return ca.Function("M", [q], [M]), ca.Function("C", [q, dq], [C]), ca.Function("G", [q], [ca.gradient(U, q)])
+
+
 def _christoffel_dynamics(plan):
     """The robot dynamics of the simulator before issue 14 (see the module docstring), inlined."""
     import casadi as ca
@@ -152,21 +195,23 @@ def _christoffel_dynamics(plan):
     from stability.model import derive_model
 
     n = plan.n
-    plant = derive_model(plan.robot).casadi
-    est = derive_model(plan.model_robot).casadi
+    if plan.robot.urdf is None:
+        plant, est = derive_model(plan.robot).casadi, derive_model(plan.model_robot).casadi
+        pM, pG, (eM, eC, eG) = plant.M, plant.G, (est.M, est.C, est.G)
+    else:
+        (pM, _, pG), (eM, eC, eG) = _energy_model(plan.robot), _energy_model(plan.model_robot)
     q, dq, qm, dqm, u = (ca.SX.sym(name, n) for name in ("q", "dq", "qm", "dqm", "u"))
     mq, mdq = (qm, dqm) if plan.noisy else (q, dq)
-    tau = ca.SX.zeros(n) if plan.kind == "passive" else (
-        ca.mtimes(est.C(mq, mdq), mdq) + est.G(mq) + ca.mtimes(est.M(mq), u))
+    tau = ca.SX.zeros(n) if plan.kind == "passive" else ca.mtimes(eC(mq, mdq), mdq) + eG(mq) + ca.mtimes(eM(mq), u)
     if plan.torque_limit is not None:
         lim = ca.DM(plan.torque_limit)
         tau = ca.fmin(ca.fmax(tau, -lim), lim)
     if plan.robot.urdf is None:
         ddq = plant.fd(q, dq, tau)  # the built-in arm's fd is unchanged
     else:
-        M = plant.M(q)
+        M = pM(q)
         coriolis = ca.jtimes(M, q, dq) @ dq - 0.5 * ca.gradient(ca.dot(dq, M @ dq), q)
-        ddq = ca.solve(M, tau - coriolis - plant.G(q))
+        ddq = ca.solve(M, tau - coriolis - pG(q))
     return ca.Function("dynamics", [q, dq, qm, dqm, u], [tau, ddq])
 
 
