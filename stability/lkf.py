@@ -1324,10 +1324,13 @@ def time_varying_functional(
         # The state moments Ωᶠ live on the fixed window; only a Bessel bound on that same window
         # makes Φ definite in their directions (the split bound below never sees them), so part of
         # the double integral (matrix Rᶠ) is bounded on the whole window, the rest (R) split at τ(t).
-        integrals = [
-            IntegralTerm(DecisionSpec("S"), X_NOW, window=wf),
-            DoubleIntegralTerm(DecisionSpec("Rᶠ"), X_NOW, order=order, length=ell, windows=(wf,)),
-        ]
+        # At order 0 there are no state moments and Rᶠ is redundant: its Jensen bound on the whole
+        # window, -(ϑ¹+ϑ²)ᵀRᶠ(ϑ¹+ϑ²), is the split bound of R + Rᶠ with slacks Y + Rᶠ (every RCC
+        # condition gains [[Rᶠ, Rᶠ], [Rᶠ, Rᶠ]] ⪰ 0), so dropping it loses no certificate, and its
+        # strict condition Rᶠ ≻ 0 cost 0.2 % of h on the benchmark (docs/time_varying.md §2).
+        integrals = [IntegralTerm(DecisionSpec("S"), X_NOW, window=wf)]
+        if order >= 1:
+            integrals.append(DoubleIntegralTerm(DecisionSpec("Rᶠ"), X_NOW, order=order, length=ell, windows=(wf,)))
     terms.append(QuadraticTerm(DecisionSpec("P", len(state)), tuple(state)))
     if interval:
         terms.append(IntegralTerm(DecisionSpec("S0"), X_NOW, window=w0))

@@ -102,7 +102,7 @@ def value(hist, t, tau_of, h1, h2, order, rate_bounded, interval, mats) -> float
     v += ell * ell * qform(hist.xdot, mats["R"], t - lo, t)
     if "Q" in mats:  # state double integral ∫_{-ℓ}^0 ∫_{t+θ}^t xᵀQx = ∫ (s - t + ℓ) xᵀQx over [t-ℓ, t]
         v += qform(hist.x, mats["Q"], t - h2, t, weight=lambda s: s - t + h2)
-    if not rate_bounded:  # the part of the double integral bounded on the whole fixed window
+    if "Rᶠ" in mats:  # the part of the double integral bounded on the whole fixed window (order >= 1)
         v += ell * qform(hist.xdot, mats["Rᶠ"], t - h2, t - lo, weight=lambda s: s - t + h2)
         v += ell * ell * qform(hist.xdot, mats["Rᶠ"], t - lo, t)
     return float(v)
@@ -192,7 +192,7 @@ def test_time_varying_derivative_and_bound(order, rate_bounded, interval, rcc):
         remainder = -(h2 - lo) * qform(hist.xdot, mats["R"], -h2, -lo)
         if interval:
             remainder -= h1 * qform(hist.xdot, mats["R0"], -h1, 0.0)
-        if not rate_bounded:
+        if "Rᶠ" in mats:
             remainder -= (h2 - lo) * qform(hist.xdot, mats["Rᶠ"], -h2, -lo)
         if "Q" in mats:
             remainder -= qform(hist.x, mats["Q"], -h2, 0.0)
@@ -232,7 +232,7 @@ def test_rcc_bound_is_violated_without_its_condition():
         assert np.linalg.eigvalsh(ev["RCC R"])[0] < 0
         z = zeta(hist, tau0, 0.0, h2, 0, False, False)
         remainder = -h2 * qform(hist.xdot, mats["R"], -h2, 0.0)
-        bound = z @ ev["bound R"] @ z  # the Rᶠ part is bounded separately (and correctly)
+        bound = z @ ev["bound R"] @ z
         violated |= remainder > bound + 1e-6
     assert violated
 
@@ -395,3 +395,109 @@ def test_partitioned_any_rate_derivative_and_bound(case):
     merged = lkf.partitioned_template(order)
     names = [c.name for c in merged.conditions]
     assert "derivative (case 1)" in names and "derivative (case 2)" in names and names.count("positivity") == 1
+
+
+# --------------------------------------------------------------------------- order 0 = the classic Jensen + RCC LMI
+
+
+def _classic_phi(a, b, h, mu, m, block=np.block):
+    """Φ of the classic Jensen + Park RCC functional (Park, Ko & Jeong 2011), written here by hand.
+
+    V = xᵀPx + ∫_{t-τ(t)}^t xᵀQ₁x + ∫_{t-h}^t xᵀQ₂x + h∫_{-h}^0∫_{t+θ}^t ẋᵀRẋ over ζ = (x, x(t-τ), x(t-h));
+    -h∫ẋᵀRẋ split at t-τ(t), two Jensen bounds, Park's RCC with slack Y. No Q₁ when mu is None (any rate).
+    """
+    n = a.shape[0]
+    e = [np.eye(3 * n)[i * n:(i + 1) * n] for i in range(3)]
+    pi = a @ e[0] + b @ e[1]
+    g = np.vstack([e[0] - e[1], e[1] - e[2]])
+    rr = block([[m["R"], m["Y"]], [m["Y"].T, m["R"]]])
+    phi = e[0].T @ m["P"] @ pi + pi.T @ m["P"] @ e[0] + e[0].T @ m["Q2"] @ e[0] - e[2].T @ m["Q2"] @ e[2]
+    if mu is not None:
+        phi += e[0].T @ m["Q1"] @ e[0] - (1 - mu) * e[1].T @ m["Q1"] @ e[1]
+    return phi + h * h * pi.T @ m["R"] @ pi - g.T @ rr @ g
+
+
+@pytest.mark.parametrize("rate_bounded", [False, True])
+def test_order0_park_is_the_classic_jensen_rcc_functional(rate_bounded):
+    # our order-0 Φ with Park's RCC, at both vertices τ = 0 and τ = h (where one Jensen window has
+    # zero length: the RCC keeps its finite form, no 1/α term), is the hand-written classic Φ; S₁, S₂
+    # on the split windows are Q₁ + Q₂ and Q₂ of the classic form
+    rng = np.random.default_rng(500 + rate_bounded)
+    tmpl = lkf.time_varying(0, rate_bounded, False, "park")
+    comp = lkf.compiled_time_varying(0, rate_bounded, False, "park")
+    expected = {"P", "S1", "S2", "R", "YR"} if rate_bounded else {"P", "S", "R", "YR"}
+    assert {s.name for s in tmpl.decision} == expected  # no redundant Rᶠ at order 0
+    a, b = rng.standard_normal((2, SIZE, SIZE))
+    mats = random_matrices(rng, tmpl, scale_slack=0.3)
+    h = 1.3
+    for mu in (0.4, -0.7):
+        for tt in (0.0, h):
+            ev = comp.evaluate({"A": a, "B": b}, {"tau_min": 0.0, "tau_max": h, "tau_t": tt, "tau_dot": mu}, mats)
+            if rate_bounded:
+                classic = {"Q1": mats["S1"] - mats["S2"], "Q2": mats["S2"]}
+            else:
+                classic = {"Q2": mats["S"]}
+            phi = _classic_phi(a, b, h, mu if rate_bounded else None, {**mats, **classic, "Y": mats["YR"]})
+            np.testing.assert_allclose(ev["derivative"], phi, rtol=1e-12, atol=1e-12)
+
+
+def test_order0_extended_rcc_at_the_degenerate_vertices():
+    # extended RCC at α = τ/h ∈ {0, 1}: the limit form -[ϑ¹; ϑ²]ᵀ[[R + (1-α)X₁, (1-α)Y₁ + αY₂], [∗, R + αX₂]][ϑ¹; ϑ²]
+    rng = np.random.default_rng(510)
+    tmpl = lkf.time_varying(0, False, False, "extended")
+    comp = with_steps(tmpl)
+    assert "Rᶠ" not in {s.name for s in tmpl.decision}
+    a, b = rng.standard_normal((2, SIZE, SIZE))
+    mats = random_matrices(rng, tmpl, scale_slack=0.3)
+    h = 0.9
+    g = np.vstack([np.hstack([np.eye(SIZE), -np.eye(SIZE), 0 * np.eye(SIZE)]),
+                   np.hstack([0 * np.eye(SIZE), np.eye(SIZE), -np.eye(SIZE)])])
+    for alpha in (0.0, 1.0):
+        ev = comp.evaluate({"A": a, "B": b}, {"tau_min": 0.0, "tau_max": h, "tau_t": alpha * h, "tau_dot": 0.0}, mats)
+        r, x1, x2, y1, y2 = (mats[k] for k in ("R", "X1R", "X2R", "Y1R", "Y2R"))
+        off = (1 - alpha) * y1 + alpha * y2
+        rr = np.block([[r + (1 - alpha) * x1, off], [off.T, r + alpha * x2]])
+        np.testing.assert_allclose(ev["bound R"], -g.T @ rr @ g, rtol=1e-12, atol=1e-12)
+
+
+def _classic_margin(a, b, h, mu):
+    """Largest eigenvalue margin t of the classic LMI (trace-normalised, RCC ⪰ 0 non-strict), own cvxpy."""
+    import cvxpy as cp
+
+    n = a.shape[0]
+    m = {k: cp.Variable((n, n), symmetric=True) for k in ("P", "Q1", "Q2", "R")}
+    m["Y"] = cp.Variable((n, n))
+    t = cp.Variable()
+    cons = [m["P"] >> t * np.eye(n), m["R"] >> t * np.eye(n), m["Q1"] >> 0, m["Q2"] >> 0,
+            cp.trace(m["P"]) + cp.trace(m["R"]) == 2 * n]
+    rr = cp.bmat([[m["R"], m["Y"]], [m["Y"].T, m["R"]]])
+    cons.append(0.5 * (rr + rr.T) >> 0)
+    for d in ((mu, -mu) if mu is not None else (None,)):
+        phi = _classic_phi(a, b, h, d, m, block=cp.bmat)
+        cons.append(0.5 * (phi + phi.T) << -t * np.eye(3 * n))
+    cp.Problem(cp.Maximize(t), cons).solve(solver="CLARABEL")
+    return float(t.value)
+
+
+BENCH_A = np.array([[-2.0, 0.0], [0.0, -0.9]])
+BENCH_B = np.array([[-1.0, 0.0], [-1.0, -1.0]])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("rate,below,above", [("any", 1.866, 1.870), (0.1, 3.656, 3.660)])
+def test_order0_reproduces_the_classic_figures_in_balanced_coordinates(rate, below, above):
+    # The baseline 1.868 (any rate) / 3.658 (μ = 0.1) is the classic Jensen + RCC functional: an independent
+    # cvxpy LMI of it is feasible at `below` and not at `above`. The benchmark system is a cascade (x₁ drives
+    # x₂, not back), so near h_max the certificate weights x₂ ~10³ less than x₁ and its trace-normalised
+    # margin falls below ε = 1e-6 (the cause of our 0.4 % gap); in the exactly equivalent coordinates
+    # z = D⁻¹x, D = diag(1, 1000), the same LMI keeps a margin ≫ ε, and so does ours.
+    from stability import delays
+
+    d = np.diag([1.0, 1000.0])
+    a_s, b_s = np.linalg.solve(d, BENCH_A @ d), np.linalg.solve(d, BENCH_B @ d)
+    mu = None if rate == "any" else rate
+    assert _classic_margin(BENCH_A, BENCH_B, below, mu) < 1e-6 < _classic_margin(a_s, b_s, below, mu)
+    assert _classic_margin(a_s, b_s, above, mu) < 1e-9
+    ours = [delays.certify_time_varying(a_s, b_s, h, rate=rate, order=0, rcc="park", functional="any" if mu is None
+                                        else "bounded").certified for h in (below, above)]
+    assert ours == [True, False]
