@@ -1,9 +1,10 @@
 """CasADi functions in the on-disk cache: serialised ``Function`` objects and compiled libraries.
 
 Building the simulator's RK4 step means deriving the arm model in sympy and generating CasADi
-expressions from it (≈ 1–2 s); compiling its chunk to C takes the system compiler 1.6 s for three
-robots and 7.6 s for ten. Both depend only on their inputs, so both are cached
-(:mod:`stability.cache`):
+expressions from it (≈ 1–2 s); compiling its chunk to C took the system compiler 1.6 s for three
+built-in arms and 7.6 s for ten with every robot inlined at ``-O2``, and takes 1–3 s for three UR5
+arms since one robot-dynamics Function serves every robot (docs/urdf.md). Both depend only on
+their inputs, so both are cached (:mod:`stability.cache`):
 
 * :func:`functions` stores CasADi Functions with :meth:`casadi.Function.save` and reads them back
   with :meth:`casadi.Function.load` (the serialised expression graph: the same operations, so the
