@@ -142,6 +142,7 @@ class CompiledTemplate:
     system_names: tuple[str, ...]
     _template: Any = field(default=None, repr=False, compare=False)
     _coeff_fns: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
+    _plans: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         arity = len(self.scalar_names)
@@ -276,31 +277,95 @@ class CompiledTemplate:
         return out
 
     # ---- direct evaluation (used by the independent re-check)
+    def _term_plan(self) -> list[dict[str, Any]]:
+        """Per condition, the terms as index arrays (built once per template: evaluate runs per solve)."""
+        plan = self._plans.get("terms")
+        if plan is None:
+            coeffs = list(dict.fromkeys(t.coeff for c in self.conditions for t in c.terms))
+            index = {c: i for i, c in enumerate(coeffs)}
+            plan = []
+            for cond in self.conditions:
+                ts = cond.terms
+                plan.append({
+                    "block": np.array([t.row * cond.nblocks + t.col for t in ts], dtype=int),
+                    "coeff": np.array([index[t.coeff] for t in ts], dtype=int),
+                    "var": [(v, np.array([i for i, t in enumerate(ts) if t.var == v], dtype=int))
+                            for v in dict.fromkeys(t.var for t in ts)],
+                    "vblock": np.array([t.vblock for t in ts], dtype=int).reshape(len(ts), 2),
+                    "vtransposed": np.array([t.vtransposed for t in ts], dtype=bool),
+                    "left": [t.left for t in ts],
+                    "right": [t.right for t in ts],
+                })
+            self._plans["terms"] = plan
+            self._plans["coeffs"] = coeffs
+        return plan
+
+    def _products(self, system: Mapping[str, np.ndarray], size: int) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Per condition, the stacked left and right factor products ``L_t``, ``R_t`` of its terms.
+
+        They depend on the system only, so they are kept for the last few systems (a search solves one
+        system at many delays).
+        """
+        key = (size, *(np.asarray(system[k], dtype=float).tobytes() for k in self.system_names))
+        held = self._plans.setdefault("products", {})
+        if key in held:
+            return held[key]
+        sys_f = {k: np.asarray(system[k], dtype=float) for k in self.system_names}
+        memo: dict[tuple[Factor, ...], np.ndarray] = {(): np.eye(size)}
+
+        def product(factors: tuple[Factor, ...]) -> np.ndarray:
+            if factors not in memo:
+                head = product(factors[:-1])
+                f = factors[-1]
+                memo[factors] = head @ (sys_f[f.name].T if f.transposed else sys_f[f.name])
+            return memo[factors]
+
+        out = []
+        for p in self._term_plan():
+            out.append((np.stack([product(f) for f in p["left"]]) if p["left"] else np.zeros((0, size, size)),
+                        np.stack([product(f) for f in p["right"]]) if p["right"] else np.zeros((0, size, size))))
+        if len(held) > 8:
+            held.clear()
+        held[key] = out
+        return out
+
     def evaluate(
         self,
         system: Mapping[str, np.ndarray],
         scalars: Mapping[str, float],
         matrices: Mapping[str, np.ndarray],
     ) -> dict[str, np.ndarray]:
-        """Condition name → numeric matrix, by direct block products ``c·L·D·R``."""
+        """Condition name → numeric matrix, by direct block products ``c·L·D·R``.
+
+        Batched over the terms of a condition (stacked :func:`numpy.matmul`, one scatter-add into the
+        blocks), not through the solver's vectorised maps :meth:`prepare`.
+        """
         size = int(np.asarray(system[self.system_names[0]]).shape[0])
-        specs = {s.name: s for s in self.decision}
-        mats = {k: np.asarray(v, dtype=float) for k, v in matrices.items()}
+        plan = self._term_plan()
+        coeffs = np.array([float(self._coeff_fns[c](*[scalars[s] for s in self.scalar_names]))
+                           for c in self._plans["coeffs"]])
+        blocks = {}
+        for spec in self.decision:
+            if spec.name not in matrices:
+                continue
+            m = np.asarray(matrices[spec.name], dtype=float)
+            if spec.symmetric:
+                m = 0.5 * (m + m.T)
+            nb = spec.blocks
+            blocks[spec.name] = m.reshape(nb, size, nb, size).transpose(0, 2, 1, 3)
         out = {}
-        for cond in self.conditions:
+        for cond, p, (left, right) in zip(self.conditions, plan, self._products(system, size), strict=True):
             k = cond.nblocks
-            grid = [[np.zeros((size, size)) for _ in range(k)] for _ in range(k)]
-            for t in cond.terms:
-                bi, bj = t.vblock
-                mat = mats[t.var]
-                if specs[t.var].symmetric:
-                    mat = 0.5 * (mat + mat.T)
-                d = mat[bi * size : (bi + 1) * size, bj * size : (bj + 1) * size]
-                if t.vtransposed:
-                    d = d.T
-                c = self._scalars(scalars, t.coeff)
-                grid[t.row][t.col] += c * (self._product(t.left, system, size) @ d @ self._product(t.right, system, size))
-            out[cond.name] = np.block(grid)
+            nterm = len(cond.terms)
+            d = np.empty((nterm, size, size))
+            for name, sel in p["var"]:
+                d[sel] = blocks[name][p["vblock"][sel, 0], p["vblock"][sel, 1]]
+            vt = p["vtransposed"]
+            d[vt] = np.swapaxes(d[vt], 1, 2)
+            vals = coeffs[p["coeff"]][:, None, None] * (left @ d @ right)
+            grid = np.zeros((k * k, size, size))
+            np.add.at(grid, p["block"], vals)
+            out[cond.name] = grid.reshape(k, k, size, size).transpose(0, 2, 1, 3).reshape(k * size, k * size)
         return out
 
     def system_degree(self) -> int:

@@ -33,19 +33,23 @@ default ``1e-6``, two orders above Clarabel's default tolerance ``1e-8``) iff
 :math:`t = \varepsilon`: a feasibility problem at the margin itself. A non-strict condition
 :math:`X \succeq 0` is posed as such.
 
-A result is **certified only if** the solver reports ``optimal`` *and* the matrices it
-returned, symmetrised, give for *every* condition at *every* vertex a NumPy
-:func:`numpy.linalg.eigvalsh` margin (smallest eigenvalue of :math:`-X` for :math:`X \prec 0`,
-of :math:`X` for :math:`X \succ 0`, and :math:`\lambda_{\min}(X) + \varepsilon` for
-:math:`X \succeq 0`) of at least :math:`\varepsilon (1 - 10^{-3})`, whatever status the solver
-reported otherwise. The condition matrices are rebuilt for the re-check by direct evaluation
+A result is **certified only if** the solver returned matrices (status ``optimal`` or
+``optimal_inaccurate``) *and* those matrices, symmetrised, give for *every* condition at *every*
+vertex a NumPy :func:`numpy.linalg.eigvalsh` margin (smallest eigenvalue of :math:`-X` for
+:math:`X \prec 0`, of :math:`X` for :math:`X \succ 0`, and :math:`\lambda_{\min}(X) + \varepsilon`
+for :math:`X \succeq 0`) of at least :math:`\varepsilon (1 - 10^{-3})`. The re-check is the
+evidence, not the solver's status: an ``optimal_inaccurate`` answer whose matrices pass it is a
+certificate (the reason records the status), one whose matrices fail it is retried. Only an
+``optimal`` answer with :math:`t^* < \varepsilon` (or an infeasibility status) is "not certified";
+an ``optimal_inaccurate`` one with :math:`t^* < \varepsilon` proves nothing and is retried.
+The condition matrices are rebuilt for the re-check by direct evaluation
 (block products for :class:`LKTemplate`, the NumPy expressions for :class:`ExplicitTemplate`),
 not through the vectorised map used to pose the problem.
 
 Retries
 -------
-An answer that is not decided (solver status ``optimal_inaccurate``, a failed re-check, a
-solver error) is retried: Clarabel once more on a freshly built problem (constant data, so a new
+An answer that is not decided (a failed re-check, an ``optimal_inaccurate`` answer that does not
+pass it, a solver error) is retried: Clarabel once more on a freshly built problem (constant data, so a new
 canonicalisation and a new solver object, no cached state) with a 10× larger static KKT
 regularisation (:data:`RETRY_SETTINGS`), then the next solver of ``solvers``. Every attempt is
 judged by the same rule and listed in :attr:`LMIResult.attempts`.
@@ -748,8 +752,8 @@ def solve(
     Returns
     -------
     LMIResult
-        ``"certified"`` only if the solver reports ``optimal`` and the NumPy re-check of every
-        condition at every vertex and check vertex passes.
+        ``"certified"`` only if the solver returned matrices (``optimal`` or ``optimal_inaccurate``)
+        and the NumPy re-check of every condition at every vertex and check vertex passes.
     """
     start = time.perf_counter()
     eps = positive_float("epsilon", epsilon)
@@ -855,12 +859,17 @@ class _Judge:
         where = "" if self.nvert == 1 else f" at all {self.nvert} vertices"
         if self.checks:
             where += f" and at all {len(self.checks)} checked systems"
-        if status == cp.OPTIMAL:
+        if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
             if vm and not failing and not c_fail:
+                note = ("" if status == cp.OPTIMAL else
+                        " (the solver's status says inaccurate; the re-check of its matrices is the evidence)")
                 return done(CERTIFIED, f"{solved.words}; NumPy re-check: every condition{where} has margin >= "
-                                       f"{need:.3e} ({_listing(mins)})")
+                                       f"{need:.3e} ({_listing(mins)}){note}")
             if not vm:
                 return done(INCONCLUSIVE, f"{solved.words} but no usable matrices were returned")
+            if solved.t < eps and status == cp.OPTIMAL_INACCURATE:
+                return done(INCONCLUSIVE, f"{solved.words} with t*={solved.t:.3e} < ε: an inaccurate optimum is no proof"
+                                          f" of infeasibility; the re-check fails: {_listing(failing)}")
             if solved.t < eps:
                 worst = min(mins, key=mins.get)
                 return done(NOT_CERTIFIED, f"{self.what} infeasible{self.at} with margin ε={eps:.1e}: best achievable"

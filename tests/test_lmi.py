@@ -142,14 +142,33 @@ def test_solver_claiming_optimal_with_garbage_is_not_certified(monkeypatch, make
     assert "re-check" in r.reason
 
 
-def test_real_matrices_with_inaccurate_status_are_inconclusive(monkeypatch):
+def test_inaccurate_status_whose_matrices_pass_the_recheck_is_certified(monkeypatch):
+    """Policy: the re-check is the evidence, not the status; the status is recorded in the reason."""
     good = lmi.certify_lmi(A2, B2, 2.0, method="jensen")
     assert good.certified
     x = lkf.compiled("jensen").pack(good.matrices, 2)
     monkeypatch.setattr(lmi, "_solve", _fake_solver(lambda b: x, status="optimal_inaccurate"))
     r = lmi.certify_lmi(A2, B2, 2.0, method="jensen")
+    assert r.verdict == lmi.CERTIFIED
+    assert len(r.attempts) == 1 and "optimal_inaccurate" in r.reason
+    assert min(r.min_eigenvalues.values()) >= r.margin_required * lmi.RECHECK_FRACTION
+
+
+@pytest.mark.parametrize("t_star", [1.0, 1e-9])
+def test_inaccurate_status_whose_matrices_fail_the_recheck_is_retried_and_never_certified(monkeypatch, t_star):
+    # control of the test above: the same status with matrices 1e-9 short of the margin. With
+    # t* < ε an inaccurate optimum proves nothing either: inconclusive, never "not certified"
+    good = lmi.certify_lmi(A2, B2, 2.0, method="jensen")
+    shift = min(good.min_eigenvalues.values()) - good.margin_required * lmi.RECHECK_FRACTION + 1e-9
+    # the identity in P shifts "P ≻ 0" down by exactly `shift`: that condition now fails by 1e-9
+    short = {**good.matrices, "P": good.matrices["P"] - shift * np.eye(2)}
+    x = lkf.compiled("jensen").pack(short, 2)
+    monkeypatch.setattr(lmi, "_solve", _fake_solver(lambda b: x, status="optimal_inaccurate", t=t_star))
+    r = lmi.certify_lmi(A2, B2, 2.0, method="jensen", solvers=("CLARABEL", "SCS"))
     assert r.verdict == lmi.INCONCLUSIVE
-    assert "optimal_inaccurate" in r.reason
+    assert len(r.attempts) == 3  # Clarabel, Clarabel on a fresh problem, SCS
+    assert "optimal_inaccurate" in r.reason and "re-check fails" in r.reason
+    assert min(r.min_eigenvalues.values()) < r.margin_required * lmi.RECHECK_FRACTION
 
 
 def test_solver_error_is_inconclusive_with_its_text(monkeypatch):
@@ -291,7 +310,7 @@ def test_warm_start_never_exceeds_upper_and_matches_cold():
 
 
 def test_retry_is_a_fresh_problem_with_other_settings(monkeypatch):
-    """An inaccurate first answer is retried on a new problem object with different Clarabel settings."""
+    """An inaccurate first answer that fails the re-check is retried on a new problem object with other settings."""
     calls = []
     real = cp.Problem.solve
 
@@ -299,7 +318,10 @@ def test_retry_is_a_fresh_problem_with_other_settings(monkeypatch):
         calls.append((id(self), dict(kwargs)))
         out = real(self, *args, **kwargs)
         if len(calls) == 1:
-            self._status = "optimal_inaccurate"  # the first answer is "inaccurate"
+            # the first answer is "inaccurate" with matrices that fail the re-check (zero)
+            self._status = "optimal_inaccurate"
+            x = next(v for v in self.variables() if v.name() == "x")
+            x.value = np.zeros(x.shape)
         return out
 
     monkeypatch.setattr(cp.Problem, "solve", recording)

@@ -567,8 +567,9 @@ def test_solver_exception_is_inconclusive_with_its_words(monkeypatch, method, or
     assert r.matrices == {} and r.min_eigenvalues == {}
 
 
-@pytest.mark.parametrize("status", ["optimal_inaccurate", "user_limit", "solver_error", "unbounded",
-                                    "infeasible_inaccurate"])
+# "optimal_inaccurate" with good matrices is certified (lmi's policy: the re-check is the evidence;
+# tests/test_lmi.py pins it, with its control)
+@pytest.mark.parametrize("status", ["user_limit", "solver_error", "unbounded", "infeasible_inaccurate"])
 def test_non_optimal_status_with_good_matrices_is_not_certified(monkeypatch, status: str) -> None:
     good = lmi.certify_lmi(A2, B2, 2.0, method="jensen")
     assert good.certified
