@@ -9,8 +9,10 @@ Prints (docs/time_varying.md):
 2. ẋ = -x(t - τ(t)), rate any: certified h against the Myshkis–Yorke bound 3/2.
 3. Fridman's sampled-data benchmark: exact largest period (lifted discretisation) and certified period.
 4. `symmetric` on the paper's network, rate any: certified h against 1.5/a = 0.625.
-5. Speed: the time-varying certificate of the paper's network, warm, as a ratio to the constant-delay
-   certificate of the same network run in the same process.
+5. Speed: the time-varying certificate of the paper's network (τ = 0.5, rate any), warm, at the default
+   order and at --order 0–3, each as a ratio to the constant-delay certificate of the same network run
+   in the same process, with its certified τ_max; and the τ_max search of the shared delayed block at
+   orders 1–3 (what the search order costs in τ_max).
 
 Run: ``nice -n 10 python benchmarks/time_varying.py [--quick]`` (``--quick``: orders 0–1 only).
 """
@@ -87,7 +89,7 @@ def table_3() -> None:
           f"first input-delay result 0.869 → ratio {s['certified_period'] / 0.869:.3f}")
 
 
-def _network_cert(order: int, delay: delays.DelayModel | None, tau: float):
+def _network_cert(order: int | None, delay: delays.DelayModel | None, tau: float):
     certify = importlib.import_module("stability.certify")
     cfg = load_config().with_overrides(coupling={"protocol": "symmetric", "tau": tau})
     t0, c0 = time.perf_counter(), time.process_time()
@@ -95,21 +97,41 @@ def _network_cert(order: int, delay: delays.DelayModel | None, tau: float):
     return c, time.perf_counter() - t0, time.process_time() - c0
 
 
+def _warm(order: int | None, delay: delays.DelayModel | None, tau: float, runs: int = 2):
+    """Best of ``runs`` warm runs (the first call of each setting warmed the caches): (certificate, wall, CPU)."""
+    out = [_network_cert(order, delay, tau) for _ in range(runs)]
+    best = min(out, key=lambda r: r[1])
+    return best
+
+
 def table_4_and_5() -> None:
-    model = delays.DelayModel.create("time-varying", 0.55, rate="any")
-    c, _, _ = _network_cert(1, model, 0.55)  # cold: templates, solver problems
+    model = delays.DelayModel.create("time-varying", 0.5, rate="any")
+    c, _, _ = _network_cert(1, model, 0.5)  # cold: templates, solver problems
     my = [r for r in c.to_dict()["referees"] if r["name"].startswith("Myshkis")]
     bound = my[0]["bound"] if my else math.nan
     print(f"4. symmetric paper network, rate any (order 1): {c.verdict}, certified τ_max {c.tau_max_lmi:.4f}; "
           f"exact bound 1.5/a = {bound:.4f}; ratio {c.tau_max_lmi / bound:.4f} (target ≥ 0.58, never ≥ 0.625)")
-    _network_cert(1, None, 0.55)
-    runs_tv = [_network_cert(1, model, 0.55)[1:] for _ in range(2)]
-    runs_c = [_network_cert(1, None, 0.55)[1:] for _ in range(2)]
-    tv, tv_cpu = min(runs_tv)
-    const, const_cpu = min(runs_c)
-    print(f"5. warm time-varying certificate of the paper network (order 1, with its τ_max search): {tv:.2f} s wall, "
-          f"{tv_cpu:.2f} s CPU; constant-delay certificate, same process: {const:.2f} s wall, {const_cpu:.2f} s CPU; "
-          f"ratio {tv / const:.2f} (target ≤ 2 s; the CPU time shows what a shared machine hides)")
+    # baseline: `stability certify --protocol symmetric` (constant delay, configured order), same process
+    _network_cert(None, None, 0.5)
+    _, const, const_cpu = _warm(None, None, 0.5)
+    print(f"5. warm `certify --protocol symmetric --delay time-varying --tau 0.5 --rate any` (τ_max search included) "
+          f"against the constant-delay `certify --protocol symmetric` of the same process: {const:.2f} s wall, "
+          f"{const_cpu:.2f} s CPU")
+    for order in (None, 0, 1, 2, 3):
+        _network_cert(order, model, 0.5)  # warm this order's templates
+        c, tv, tv_cpu = _warm(order, model, 0.5)
+        name = "default order" if order is None else f"--order {order}"
+        ok = 0.58 <= c.tau_max_lmi < bound
+        print(f"   {name:<14} {c.verdict}: {tv:6.2f} s wall, {tv_cpu:6.2f} s CPU, ratio {tv / const:5.2f}; "
+              f"τ_max {c.tau_max_lmi:.4f} (search order {delays.search_order(delays.varying_order('bessel-legendre', order), 'any')}; "
+              f"in [0.58, 0.625): {ok}); target ≤ 2 s at the default order")
+    # what the search order costs: the full-order search of the part's delayed block ż = -2.4 z(t - τ(t))
+    for order in (1, 2, 3):
+        delays.max_time_varying_tau([[0.0]], [[-1.5 / bound]], order=order, upper=bound, lower=0.5)
+        t0 = time.perf_counter()
+        s = delays.max_time_varying_tau([[0.0]], [[-1.5 / bound]], order=order, upper=bound, lower=0.5)
+        print(f"   τ_max search at order {order} of the block ż = -{1.5 / bound:g} z(t - τ(t)): {s.tau_max:.4f} in "
+              f"{time.perf_counter() - t0:.2f} s ({s.iterations} probes), ratio {(time.perf_counter() - t0) / const:.2f}")
 
 
 def main() -> None:

@@ -549,8 +549,14 @@ def lmi_analysis(
     t0 = time.perf_counter()
     out: dict[bytes, LMIPart] = {}
     if _varying(settings.delay):
+        # a block that recurs across parts (the symmetric modes of every joint share ż = −k₁z(t − τ(t))) is
+        # solved once: kept in ``reuse`` when given, else for this certificate only
+        shared = reuse if reuse is not None else {}
+        labels = {}
+        for part in split.parts:
+            labels.setdefault(system_key(part.system), part.label)
         for key, system in split.distinct().items():
-            out[key] = _lmi_part_varying(system, exact.parts[key], settings)
+            out[key] = _lmi_part_varying(system, exact.parts[key], settings, shared, labels[key])
         return LMIAnalysis(out, time.perf_counter() - t0, 0.0)
     if split.modes is not None and settings.route in ("auto", "polytope") and tau > 0:
         least = 2 if settings.route == "polytope" else POLYTOPE_MIN_MODES
@@ -734,8 +740,11 @@ def _varying(delay: Any) -> bool:
     return delay is not None and getattr(delay, "kind", "constant") != "constant"
 
 
-def _lmi_part_varying(system: DelaySystem, exact: ExactPart, settings: Settings) -> LMIPart:
-    """Stage 4 for a time-varying or sampled delay: one part (docs/time_varying.md)."""
+def _lmi_part_varying(
+    system: DelaySystem, exact: ExactPart, settings: Settings, shared: dict[Any, Any] | None = None, label: str = ""
+) -> LMIPart:
+    """Stage 4 for a time-varying or sampled delay: one part (docs/time_varying.md; ``shared``, ``label``:
+    :func:`stability.delays.certify_part`)."""
     from stability import delays
 
     model = settings.delay
@@ -751,7 +760,7 @@ def _lmi_part_varying(system: DelaySystem, exact: ExactPart, settings: Settings)
     upper_or_none = upper if math.isfinite(upper) and upper > 0 else None
     res, best = delays.certify_part(
         system.A0, system.A1, model, method=settings.method, order=settings.order, epsilon=settings.epsilon,
-        tol=max(settings.search_tol, 1e-3), upper=upper_or_none,
+        tol=max(settings.search_tol, 1e-3), upper=upper_or_none, shared=shared, label=label,
     )
     return LMIPart(res, best)
 

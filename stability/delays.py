@@ -37,8 +37,10 @@ if TYPE_CHECKING:  # the solver stack is imported where it is used: loading a co
 __all__ = [
     "ANY",
     "DELAY_KINDS",
+    "Cascade",
     "DelayModel",
     "Referee",
+    "cascade",
     "certify_part",
     "certify_sampled",
     "certify_time_varying",
@@ -57,6 +59,7 @@ __all__ = [
     "sampled_spectral_radius",
     "sampled_transition",
     "scalar_delay_modes",
+    "search_order",
     "tv_vertices",
 ]
 
@@ -313,13 +316,17 @@ def max_time_varying_tau(
     epsilon: float = 1e-6,
     tol: float = 1e-3,
     upper: float | None = None,
+    lower: float | None = None,
 ) -> lmi.TauSearch:
     r"""Largest :math:`\tau_{\max}` that :func:`certify_time_varying` certifies.
 
     The search is that of :func:`stability.lmi.max_certified_tau`.
 
     ``upper`` (typically the constant-delay exact margin, which no time-varying certificate can
-    exceed because constant delays are admissible) only says where the search starts.
+    exceed because constant delays are admissible) only says where the search starts; ``lower`` (the
+    τ_max asked about) is probed next, as the likely lower end of the bracket. The bracket is refined by
+    safeguarded interpolation of the LMI's optimal margin :math:`t^*(\tau_{\max})`
+    (:meth:`stability.lmi._Prober.refine`); the result is always a certified probe.
     """
     from stability import lmi
     a = as_matrix("A", A, square=True)
@@ -333,7 +340,9 @@ def max_time_varying_tau(
         )
 
     tau0 = max(1.0 / (1.0 + np.linalg.norm(a, 2) + np.linalg.norm(b, 2)), 1.01 * tau_min + 1e-6)
-    return lmi.search_tau(run, tau0, tol=tol, upper=upper)
+    if lower is not None and lower > tau_min:
+        tau0 = lower
+    return lmi.search_tau(run, tau0, tol=tol, upper=upper, lower=lower, secant=True)
 
 
 # --------------------------------------------------------------------------- exact referees
@@ -621,33 +630,201 @@ def varying_order(method: str, order: int | None) -> int:
     )
 
 
+@dataclass(frozen=True)
+class Cascade:
+    r"""An exact lower block-triangular form of :math:`(A, B)`: :math:`TAT^{-1}`, :math:`TBT^{-1}`.
+
+    ``transform`` is :math:`T` (exact: rational entries that are floats, its first rows the common left
+    eigenvectors :math:`\ell` with :math:`\ell^TA = \alpha\ell^T`, :math:`\ell^TB = \beta\ell^T`, the others
+    unit rows), ``blocks`` the diagonal blocks :math:`(A_i, B_i)` in order: block :math:`i` is driven only
+    by the blocks before it. The triangular form is verified in rational arithmetic on the given float
+    matrices, and every block entry is exactly a float, so the blocks are exactly those of ``(A, B)``.
+    """
+
+    transform: np.ndarray
+    blocks: tuple[tuple[np.ndarray, np.ndarray], ...]
+
+
+#: Generic weight of B in A + wB, whose left eigenvectors are the candidates for common ones.
+_GENERIC_WEIGHT = 0.6180339887498949
+
+
+def cascade(A: Any, B: Any) -> Cascade | None:
+    r"""Split :math:`\dot x = Ax + Bx(t-\tau(t))` into a cascade of smaller blocks, exactly, or ``None``.
+
+    A common left eigenvector :math:`\ell` (:math:`\ell^TA = \alpha\ell^T`, :math:`\ell^TB = \beta\ell^T`, real)
+    makes :math:`w = \ell^Tx` autonomous, :math:`\dot w = \alpha w + \beta w(t-\tau(t))`; in the coordinates
+    :math:`(w, x_j)_{j \ne k}` (:math:`k` the largest entry of :math:`\ell`, normalised to 1) the rest obeys a
+    system of size :math:`n-1` driven by :math:`w`, which is split again. Candidates are the left
+    eigenvectors of :math:`A + wB` (generic :math:`w`), of :math:`A` and of :math:`B`, rounded to rationals
+    (denominator ≤ 10⁶); a candidate counts only if the identities hold *exactly* in rational arithmetic
+    on the given floats and every block entry is exactly a float. Why a cascade of certificates is a
+    certificate: docs/time_varying.md §2 (cascades).
+    """
+    from fractions import Fraction
+
+    a = as_matrix("A", A, square=True)
+    b = as_matrix("B", B, shape=a.shape)
+    n = a.shape[0]
+    if n < 2 or not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+        return None
+    aq = [[Fraction(float(x)) for x in row] for row in a]
+    bq = [[Fraction(float(x)) for x in row] for row in b]
+
+    def exact_float(q: Fraction) -> bool:
+        return Fraction(float(q)) == q
+
+    for m in (a + _GENERIC_WEIGHT * b, a, b):
+        values, vectors = np.linalg.eig(m.T)
+        for i in np.argsort(-values.real):
+            if abs(values[i].imag) > 1e-12 * (1.0 + abs(values[i])):
+                continue
+            v = vectors[:, i].real
+            k = int(np.argmax(np.abs(v)))
+            if v[k] == 0:
+                continue
+            lq = [Fraction(float(x / v[k])).limit_denominator(10**6) for x in v]
+            lq[k] = Fraction(1)
+            rows = []
+            for mat in (aq, bq):
+                row = [sum(lq[r] * mat[r][c] for r in range(n)) for c in range(n)]
+                lam = row[k]
+                if any(row[c] != lam * lq[c] for c in range(n)):
+                    break
+                rows.append(lam)
+            if len(rows) < 2 or not all(map(exact_float, (*lq, *rows))):
+                continue
+            alpha, beta = rows
+            # x_k = w - sum_{j != k} l_j x_j: columns of T⁻¹ applied to (A, B), rows j != k kept
+            keep = [j for j in range(n) if j != k]
+
+            def reduced(mat: list[list[Fraction]]) -> list[list[Fraction]]:
+                return [[mat[r][c] - mat[r][k] * lq[c] for c in keep] for r in keep]
+
+            ar, br = reduced(aq), reduced(bq)
+            if not all(exact_float(q) for row in (*ar, *br) for q in row):
+                continue
+            head = (np.array([[float(alpha)]]), np.array([[float(beta)]]))
+            rest_a = np.array([[float(q) for q in row] for row in ar])
+            rest_b = np.array([[float(q) for q in row] for row in br])
+            t = np.zeros((n, n))
+            t[0] = [float(q) for q in lq]
+            for i_row, j in enumerate(keep, start=1):
+                t[i_row, j] = 1.0
+            inner = cascade(rest_a, rest_b)
+            if inner is None:
+                return Cascade(t, (head, (rest_a, rest_b)))
+            # the inner transform acts on the coordinates (x_j)_{j != k}
+            big = np.eye(n)
+            big[1:, 1:] = inner.transform
+            return Cascade(big @ t, (head, *inner.blocks))
+    return None
+
+
+def _block_text(a: np.ndarray, b: np.ndarray) -> str:
+    if a.shape == (1, 1):
+        return f"ż = {a[0, 0]:.6g} z {'+' if b[0, 0] >= 0 else '−'} {abs(b[0, 0]):.6g} z(t − τ(t))"
+    return f"a {a.shape[0]}×{a.shape[0]} block"
+
+
+def search_order(order: int, rate: float | str) -> int:
+    """The functional order of the τ_max search of a time-varying part configured with ``order``.
+
+    For ``rate = "any"`` at most 1: measured on the paper's network (docs/time_varying.md §6, speed),
+    order 3 certifies τ_max 0.5856 against 0.5807 at order 1 (+0.8 %) at about 7× the time, and the
+    asked τ_max is first tried at this order anyway. For a bounded rate the configured order (there
+    orders 2–3 gain up to 18 % over order 1 on the benchmark system).
+    """
+    return min(int(order), 1) if rate == ANY else int(order)
+
+
 def certify_part(
     A: Any, B: Any, model: DelayModel, *, method: str, order: int | None, epsilon: float, tol: float,
-    upper: float | None,
+    upper: float | None, shared: dict[Any, Any] | None = None, label: str = "",
 ) -> tuple[lmi.LMIResult, float]:
     """Certificate of one delayed part under ``model`` and the largest τ_max (or period) certified.
 
     ``upper`` is the smallest exact referee bound (where the search for the largest certified value
-    starts; no certificate can exist there).
+    starts; no certificate can exist there). A time-varying part that is an exact :func:`cascade` is
+    certified block by block (a delay-free block by its Lyapunov LMI), and its τ_max is the smallest
+    over the blocks. ``shared`` keeps each block's result by its matrices and the settings, so a block
+    that recurs (in another part, or another call given the same dict) is solved once; the reason says
+    where it was first solved (``label``).
     """
+    from stability import lmi
+
     ordr = varying_order(method, order)
-    if model.kind == "time-varying":
-        search = max_time_varying_tau(A, B, tau_min=model.tau_min, rate=model.rate, order=ordr, epsilon=epsilon,
-                                      tol=tol, upper=upper)
+    if model.kind != "time-varying":
+        res = certify_sampled(A, B, float(model.sample_period), tau_min=model.tau_min, tau_max=model.tau_max,
+                              order=ordr, epsilon=epsilon)
+        search = max_sampled_period(A, B, tau_min=model.tau_min, tau_max=model.tau_max, order=ordr, epsilon=epsilon,
+                                    tol=tol, upper=upper)
+        return res, search.tau_max
+    shared = {} if shared is None else shared
+    split = cascade(A, B)
+    if split is None:
+        return _block(as_matrix("A", A, square=True), as_matrix("B", B, square=True), model, ordr, epsilon, tol, upper,
+                      shared, label)
+    results = [_block(a, b, model, ordr, epsilon, tol, upper, shared, f"{label}, block {i + 1}")
+               for i, (a, b) in enumerate(split.blocks)]
+    worst = next((r for r, _ in results if not r.certified), None)
+    delayed = [(r, t) for (r, t), (_, b) in zip(results, split.blocks, strict=True) if np.any(b)]
+    main = worst if worst is not None else min(delayed or results, key=lambda rt: rt[1])[0]
+    tau_max = min(t for _, t in results)
+    rows = "; ".join(f"w = {', '.join(f'{x:g}' for x in r)}·x" for r in split.transform[: len(split.blocks) - 1])
+    parts = "; ".join(f"block {i + 1} {_block_text(a, b)}: {r.verdict} ({r.reason})"
+                      for i, ((r, _), (a, b)) in enumerate(zip(results, split.blocks, strict=True)))
+    head = (f"exact cascade ({rows} autonomous; lower block-triangular, checked in rational arithmetic), "
+            "every block certified, so the part is (a cascade of uniformly exponentially stable linear blocks is; "
+            "docs/time_varying.md §2)" if worst is None else "exact cascade: a block is not certified")
+    matrices = {"cascade/T": split.transform}
+    mins: dict[str, float] = {}
+    for i, (r, _) in enumerate(results):
+        matrices.update({f"block {i + 1}/{k}": v for k, v in r.matrices.items()})
+        mins.update({f"block {i + 1}/{k}": v for k, v in r.min_eigenvalues.items()})
+    res = replace(main, reason=f"{head}: {parts}", matrices=matrices, min_eigenvalues=mins,
+                  solve_time=sum(r.solve_time for r, _ in results), tau=model.tau_max,
+                  attempts=tuple(x for r, _ in results for x in r.attempts))
+    return res, tau_max
+
+
+def _block(
+    a: np.ndarray, b: np.ndarray, model: DelayModel, ordr: int, epsilon: float, tol: float, upper: float | None,
+    shared: dict[Any, Any], label: str,
+) -> tuple[lmi.LMIResult, float]:
+    """One time-varying block: its certificate at τ_max and the largest τ_max certified (kept in ``shared``)."""
+    from stability import lmi
+
+    key = ("time-varying block", a.shape, a.tobytes(), b.tobytes(), model, ordr, epsilon, tol, upper)
+    if key in shared:
+        first, res, tau_max = shared[key]
+        return replace(res, reason=f"{res.reason}; same system as {first} (solved once, result reused)"), tau_max
+    if not np.any(b):
+        res = lmi.certify_lyapunov(a, epsilon)
+        res = replace(res, reason=f"no delayed term: {res.reason}", tau=model.tau_max)
+        out = (res, math.inf if res.certified else 0.0)
+    else:
+        first = search_order(ordr, model.rate)
+        search = max_time_varying_tau(a, b, tau_min=model.tau_min, rate=model.rate, order=first, epsilon=epsilon,
+                                      tol=tol, upper=upper, lower=model.tau_max)
         found = next((r for r in search.results if r.certified), None)
+        tau_max = search.tau_max
         if found is not None and found.tau >= model.tau_max:
             # the certificate of [τ_min, h'] ⊇ [τ_min, h] (same rate bound) is one of [τ_min, h]: its
             # matrices satisfy the same conditions at a larger box of vertices
             res = replace(found, reason=f"{found.reason}; certified for τ_max = {found.tau:.6g} ≥ {model.tau_max:g}")
         else:
-            res = certify_time_varying(A, B, model.tau_max, tau_min=model.tau_min, rate=model.rate, order=ordr,
-                                       epsilon=epsilon)
-    else:
-        res = certify_sampled(A, B, float(model.sample_period), tau_min=model.tau_min, tau_max=model.tau_max,
-                              order=ordr, epsilon=epsilon)
-        search = max_sampled_period(A, B, tau_min=model.tau_min, tau_max=model.tau_max, order=ordr, epsilon=epsilon,
-                                    tol=tol, upper=upper)
-    return res, search.tau_max
+            # the search's order does not reach h: the higher orders up to the configured one, in turn
+            res = None
+            for o in [o for o in range(first + 1, ordr + 1)] or [first]:
+                res = certify_time_varying(a, b, model.tau_max, tau_min=model.tau_min, rate=model.rate, order=o,
+                                           epsilon=epsilon)
+                if res.certified:
+                    tau_max = max(tau_max, model.tau_max)
+                    break
+        out = (res, tau_max)
+    shared[key] = (label, *out)
+    return out
 
 
 def part_referees(

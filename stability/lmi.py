@@ -1078,13 +1078,58 @@ class _Prober:
     def unknowns(self) -> tuple[float, ...]:
         return tuple(sorted(t for t in self.probes if self.verdict(t) == INCONCLUSIVE))
 
-    def refine(self, lo: float, hi: float, tol: float) -> tuple[float, float]:
+    def _margin(self, t: float) -> float:
+        r = self.probes[t]
+        return getattr(r, "optimal_margin", math.nan) - getattr(r, "margin_required", math.nan)
+
+    def _secant_point(self, lo: float, hi: float, tol: float, moved: str | None) -> float | None:
+        """The interpolated probe inside ``(lo, hi)``, or ``None`` (then: bisection).
+
+        The optimal margin :math:`t^*(\tau)` of the LMI is continuous in τ; the certified end is where
+        :math:`f = t^* - \varepsilon` crosses 0. The estimate is the inverse quadratic interpolation
+        (Brent's) through the bracket ends and the other probe of smallest :math:`|f|`, or the
+        chord's zero (regula falsi) where that one is not inside the bracket; it is nudged ``0.4 tol``
+        past the estimate towards the end that did not move last (``moved``), so the two ends leapfrog
+        the crossing and the bracket closes to ``tol`` from both sides. Only where no other probe lies
+        inside, the certified end has :math:`f > 0` and the other a genuinely negative margin
+        :math:`t^* < 0` (not solver noise).
+        """
+        if hi not in self.probes or any(lo < x < hi for x in self.probes):
+            return None
+        f_lo, f_hi = self._margin(lo), self._margin(hi)
+        eps = getattr(self.probes[hi], "margin_required", math.nan)
+        # t* at the solver's noise level beyond the boundary (a flat, degenerate LMI, e.g. t* ≈ -3e-9 on
+        # the 2×2 benchmark) says nothing about the distance to it: bisection there
+        if not (math.isfinite(f_lo) and math.isfinite(f_hi) and f_lo > 0 and f_hi + eps < -eps):
+            return None
+        chord = lo - f_lo * (hi - lo) / (f_hi - f_lo)
+        t = chord
+        others = [x for x in self.probes if x not in (lo, hi) and math.isfinite(self._margin(x))]
+        if others:
+            x3 = min(others, key=lambda x: abs(self._margin(x)))
+            pts = [(lo, f_lo), (hi, f_hi), (x3, self._margin(x3))]
+            if len({f for _, f in pts}) == 3:
+                iqi = sum(x * math.prod(-fj / (f - fj) for xj, fj in pts if xj != x) for x, f in pts)
+                if lo < iqi < hi:
+                    t = iqi
+        width = hi - lo
+        t += 0.4 * tol if moved != "hi" else -0.4 * tol
+        guard = 0.1 * min(width, tol)
+        return min(max(t, lo + guard), hi - guard)
+
+    def refine(self, lo: float, hi: float, tol: float, secant: bool = False) -> tuple[float, float]:
         """Refine the bracket ``lo`` (certified probe) < ``hi`` (a bound) until its gaps are ``<= tol``.
 
         ``lo`` is the largest certified probe below ``hi``, ``hi`` the smallest not-certified probe
         above ``lo`` (or the given bound); the next probe halves the widest gap between probes
         inside the bracket, so unknown probes are stepped around instead of read as the boundary.
+        With ``secant`` the next probe is the interpolated point of :meth:`_secant_point` wherever the
+        bracket holds no other probe; three interpolated steps that together do not quarter the bracket
+        are followed by a bisection step. Either way the returned ``lo`` is a certified probe.
         """
+        widths: list[tuple[float, bool]] = []  # (bracket width, chord step) before each probe
+        last: tuple[float, float] | None = None
+        moved: str | None = None
         while True:
             lo = max(x for x in self.probes if x < hi and self.probes[x].certified)
             above = [x for x in self.probes if x > lo and self.verdict(x) == NOT_CERTIFIED]
@@ -1093,10 +1138,18 @@ class _Prober:
             width, a, b = max((y - x, x, y) for x, y in itertools.pairwise(inside))
             if width <= tol or self.iterations >= _MAX_PROBES:
                 return lo, hi
-            self.probe(0.5 * (a + b))
+            if last is not None:
+                moved = "lo" if lo != last[0] else "hi" if hi != last[1] else None
+            # three interpolated steps that together did not quarter the bracket: bisect once (progress)
+            stalled = len(widths) >= 3 and all(w[1] for w in widths[-3:]) and hi - lo > 0.25 * widths[-3][0]
+            t = self._secant_point(lo, hi, tol, moved) if secant and not stalled else None
+            widths.append((hi - lo, t is not None))
+            last = (lo, hi)
+            self.probe(0.5 * (a + b) if t is None else t)
 
 
-def _search(run: Any, method: str, tau0: float, cap: float | None, top: float | None, tol: float) -> _Outcome:
+def _search(run: Any, method: str, tau0: float, cap: float | None, top: float | None, tol: float,
+            lower: float | None = None, secant: bool = False) -> _Outcome:
     r"""Largest certified parameter over ``run(τ) -> result`` (``.certified``, optionally ``.verdict``).
 
     Every probe is one of *certified*, *not certified* or *unknown* (``"inconclusive"`` after
@@ -1105,6 +1158,11 @@ def _search(run: Any, method: str, tau0: float, cap: float | None, top: float | 
     the next probe is the middle of the widest gap between consecutive probes inside the bracket,
     so an unknown point is stepped around, not taken as the boundary. Stops when every gap
     inside the bracket is at most ``tol``.
+
+    ``lower`` (e.g. the delay the user asked about, which is solved anyway) is probed right after the
+    warm upper end: certified, it is the lower end of the bracket at once; not certified, the steps
+    down start from it. ``secant``: refine by safeguarded interpolation of the optimal margin
+    (:meth:`_Prober.refine`) instead of pure bisection.
     """
     if method == "delay-independent":
         r = run(1.0 if cap is None else cap)
@@ -1129,6 +1187,11 @@ def _search(run: Any, method: str, tau0: float, cap: float | None, top: float | 
         else:
             hi = top
             gap = tol
+            if lower is not None and 0 < lower < top:
+                if probe(lower).certified:
+                    lo = lower
+                elif verdict(lower) == NOT_CERTIFIED:
+                    hi = top = lower
             while lo is None:
                 t = top - gap if top - gap > 0.5 * top else 0.5 * min(x for x in probes if x > 0)
                 if t < 1e-6 * top:
@@ -1174,8 +1237,9 @@ def _search(run: Any, method: str, tau0: float, cap: float | None, top: float | 
                     why = "tau_hi" if cap is not None else f"the search limit {limit:.3g}"
                     return _Outcome(t, prober.iterations, (probes[lo],), f"certified up to {why}{warm}", unknowns())
                 hi = t
-    lo, hi = prober.refine(lo, hi, tol)
-    how = "bisection from the warm upper end" if top is not None and not warm else "bisection"
+    lo, hi = prober.refine(lo, hi, tol, secant)
+    how = "interpolation of t*(τ) (safeguarded)" if secant else "bisection"
+    how += " from the warm upper end" if top is not None and not warm else ""
     note = how + warm
     if unknowns():
         note += f"; inconclusive after every retry (unknown, not a boundary) at τ = {', '.join(f'{x:.6g}' for x in unknowns())}"
@@ -1344,9 +1408,14 @@ def certify_vertices(
     return LMIResult(**{**r.__dict__, "min_eigenvalues": labelled, "tau": float(tau)})
 
 
-def search_tau(run: Any, tau0: float, *, tol: float = 1e-4, upper: float | None = None, cap: float | None = None) -> TauSearch:
-    """The search of :func:`max_certified_tau` over any ``run(τ) -> LMIResult`` (``tau_max`` certified)."""
-    out = _search(run, "bessel-legendre", tau0, cap, upper, tol)
+def search_tau(run: Any, tau0: float, *, tol: float = 1e-4, upper: float | None = None, cap: float | None = None,
+               lower: float | None = None, secant: bool = False) -> TauSearch:
+    """The search of :func:`max_certified_tau` over any ``run(τ) -> LMIResult`` (``tau_max`` certified).
+
+    ``lower``, ``secant``: see :func:`_search` (the time-varying searches use both; the constant-delay
+    :func:`max_certified_tau` keeps pure bisection).
+    """
+    out = _search(run, "bessel-legendre", tau0, cap, upper, tol, lower, secant)
     first = out.results[0] if out.results else None
     return TauSearch(out.value, out.iterations, out.results, tol, getattr(first, "method", ""), getattr(first, "order", None),
                      out.note, out.unknown)

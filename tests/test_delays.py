@@ -231,3 +231,61 @@ def test_cli_margin_sampled_json(capsys):
     assert out["exact_period"] == pytest.approx(1.7294, abs=1e-4)
     assert 1.6 <= out["certified_period"] < out["exact_period"]
     assert math.isfinite(out["certified_period"]) and out["method"]
+
+
+# --------------------------------------------------------------------------- cascades and shared blocks
+
+
+@pytest.mark.parametrize("lam", [2.25, 2.9, 2.24])
+def test_symmetric_mode_is_an_exact_cascade(lam):
+    a = np.array([[-lam, -lam], [0.0, 0.0]])
+    b = np.array([[-2.4, 0.0], [2.4, 0.0]])
+    c = delays.cascade(a, b)
+    assert c is not None
+    # the defining identity: T A T⁻¹ and T B T⁻¹ are lower block-triangular with the blocks on the diagonal
+    t = c.transform
+    for m, k in ((a, 0), (b, 1)):
+        tm = t @ m @ np.linalg.inv(t)
+        np.testing.assert_allclose(tm[0, 1], 0.0, atol=1e-15)  # the first coordinate is autonomous
+        np.testing.assert_allclose(np.diag(tm), [c.blocks[0][k][0, 0], c.blocks[1][k][0, 0]], atol=1e-14)
+    # the delayed block does not depend on the joint's λ: every joint shares ż = -2.4 z(t - τ(t))
+    assert [blk[1][0, 0] for blk in c.blocks] == [0.0, -2.4] and c.blocks[1][0][0, 0] == 0.0
+
+
+def test_no_cascade_without_an_exact_common_eigenvector():
+    # control: the same mode with one entry moved by one ulp is no longer exactly triangular
+    a = np.array([[-2.25, np.nextafter(-2.25, 0.0)], [0.0, 0.0]])
+    assert delays.cascade(a, [[-2.4, 0.0], [2.4, 0.0]]) is None
+    assert delays.cascade([[-1.0, 0.3], [0.2, -1.0]], [[-0.5, 0.1], [0.4, -0.2]]) is None
+    assert delays.cascade([[-1.0]], [[-0.5]]) is None  # nothing to split
+
+
+@pytest.mark.slow
+def test_cascade_part_is_certified_block_by_block_and_blocks_are_shared():
+    model = delays.DelayModel.create("time-varying", 0.5, rate="any")
+    b = np.array([[-2.4, 0.0], [2.4, 0.0]])
+    shared: dict = {}
+    out = [delays.certify_part(np.array([[-lam, -lam], [0.0, 0.0]]), b, model, method="jensen", order=None,
+                               epsilon=1e-6, tol=1e-3, upper=0.625, shared=shared, label=f"joint {j}")
+           for j, lam in ((1, 2.25), (2, 2.9))]
+    (r1, t1), (r2, t2) = out
+    assert r1.certified and r2.certified and "exact cascade" in r1.reason
+    assert t1 == t2 and 0.5 <= t1 < 0.625  # one search for the shared block, below the Myshkis–Yorke 1.5/a
+    assert "same system as joint 1, block 2" in r2.reason and "same system" not in r1.reason
+    # the evidence: every block's re-check margins, and the block matrices and T
+    assert all(v >= 1e-6 * (1 - 1e-3) for v in r1.min_eigenvalues.values())
+    assert any(k.startswith("block 2/") for k in r1.matrices) and "cascade/T" in r1.matrices
+
+
+def test_cascade_part_with_a_failing_block_is_not_certified():
+    # control: beyond 3/2 for the delayed block (h = 0.7 > 1.5/2.4) no block certificate exists
+    model = delays.DelayModel.create("time-varying", 0.7, rate="any")
+    r, t = delays.certify_part(np.array([[-2.25, -2.25], [0.0, 0.0]]), np.array([[-2.4, 0.0], [2.4, 0.0]]), model,
+                               method="bessel-legendre", order=0, epsilon=1e-6, tol=1e-3, upper=0.625)
+    assert not r.certified and "a block is not certified" in r.reason
+    assert t < 0.625
+
+
+def test_search_order_for_rate_any_is_at_most_one():
+    assert [delays.search_order(n, "any") for n in (0, 1, 2, 3)] == [0, 1, 1, 1]
+    assert [delays.search_order(n, 0.5) for n in (0, 1, 2, 3)] == [0, 1, 2, 3]

@@ -431,3 +431,78 @@ def test_vertex_parameters_are_checked():
         lmi.solve(tmpl, [{"A": A2, "B": B2, "tau": 1.0}, {"A": A2, "B": B2, "tau": math.nan}])
     with pytest.raises(ConfigError, match="vertices"):
         lmi.solve(tmpl, [])
+
+
+# --------------------------------------------------------------------------- the τ search by interpolation
+
+
+class _Probe:
+    """A probe result of a synthetic margin t*(τ): certified iff t* >= ε (what the re-check would decide)."""
+
+    def __init__(self, tau, t, eps=1e-6, verdict=None):
+        self.tau, self.optimal_margin, self.margin_required = tau, t, eps
+        self.verdict = verdict or (lmi.CERTIFIED if t >= eps else lmi.NOT_CERTIFIED)
+
+    @property
+    def certified(self):
+        return self.verdict == lmi.CERTIFIED
+
+
+@pytest.mark.parametrize("shape", [lambda x: x, lambda x: x**3 + 0.1 * x, lambda x: math.tanh(20 * x)])
+def test_interpolated_search_returns_a_certified_probe_within_tol_in_fewer_probes(shape):
+    root = 0.58123
+    def run(tau):
+        return _Probe(tau, 1e-6 + 0.1 * shape(root - tau))
+
+    fast = lmi.search_tau(run, 0.5, tol=1e-3, upper=0.625, lower=0.5, secant=True)
+    slow = lmi.search_tau(run, 0.5, tol=1e-3, upper=0.625, lower=0.5)
+    for s in (fast, slow):
+        lo, hi = s.results
+        assert lo.certified and not hi.certified and lo.tau == s.tau_max  # a probe, never an interpolated value
+        assert hi.tau - lo.tau <= 1e-3 and lo.tau <= root < hi.tau
+    assert fast.iterations < slow.iterations
+
+
+def test_interpolated_search_steps_around_unknown_probes():
+    # control of the unknown rule: inconclusive probes bound nothing, and no interpolation uses them
+    root = 0.58123
+
+    def run(tau):
+        if abs(tau - 0.5816) < 0.0006:  # where the first interpolated probe lands, around the root
+            return _Probe(tau, math.nan, verdict=lmi.INCONCLUSIVE)
+        return _Probe(tau, 1e-6 + 0.1 * (root - tau))
+
+    s = lmi.search_tau(run, 0.5, tol=1e-3, upper=0.625, lower=0.5, secant=True)
+    lo, hi = s.results
+    assert lo.certified and not hi.certified and lo.tau <= root < hi.tau
+    assert s.unknown and all(abs(u - 0.5816) < 0.0006 for u in s.unknown) and "inconclusive" in s.note
+    inside = sorted({lo.tau, hi.tau, *(u for u in s.unknown if lo.tau < u < hi.tau)})
+    assert max(np.diff(inside)) <= 1e-3  # every gap inside the bracket closed, around the unknown probes
+
+
+def test_compiled_evaluate_is_the_sum_of_its_terms():
+    # the batched evaluation against the defining sum c·L·D·R, term by term
+    comp = lkf.compiled_partitioned(1, "extended")
+    rng = np.random.default_rng(3)
+    n = 2
+    system = {k: rng.standard_normal((n, n)) for k in comp.system_names}
+    scalars = {k: float(rng.uniform(0.1, 1.0)) for k in comp.scalar_names}
+    mats = {d.name: rng.standard_normal(d.shape(n)) for d in comp.decision}
+    sym = {d.name: (0.5 * (mats[d.name] + mats[d.name].T) if d.symmetric else mats[d.name]) for d in comp.decision}
+
+    def product(factors):
+        out = np.eye(n)
+        for f in factors:
+            out = out @ (system[f.name].T if f.transposed else system[f.name])
+        return out
+
+    got = comp.evaluate(system, scalars, mats)
+    for cond in comp.conditions:
+        want = np.zeros((cond.nblocks * n, cond.nblocks * n))
+        for t in cond.terms:
+            bi, bj = t.vblock
+            d = sym[t.var][bi * n:(bi + 1) * n, bj * n:(bj + 1) * n]
+            c = comp._coeff_fns[t.coeff](*[scalars[s] for s in comp.scalar_names])
+            want[t.row * n:(t.row + 1) * n, t.col * n:(t.col + 1) * n] += c * product(t.left) @ (d.T if t.vtransposed else d) @ product(t.right)
+        # same products summed in another order: equal to rounding
+        np.testing.assert_allclose(got[cond.name], want, rtol=1e-12, atol=1e-12)
