@@ -710,7 +710,8 @@ def certify(
     reuse
         A dict in which the delay-independent results of a part are kept — its exact delay
         margin, the largest delay its LMI certifies (keyed by its matrices and the LMI settings),
-        the Lyapunov certificates of delay-free parts and of the sliding subsystem — and reused
+        the Lyapunov certificates of delay-free parts and of the sliding subsystem, the time-varying
+        certificates of cascade blocks (:func:`stability.delays.certify_part`) — and reused
         by later calls given the same dict (a sweep over τ passes one per batch). Each is a
         deterministic function of its key, so reuse never changes a result.
     """
