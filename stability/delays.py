@@ -317,6 +317,7 @@ def max_time_varying_tau(
     tol: float = 1e-3,
     upper: float | None = None,
     lower: float | None = None,
+    cap: float | None = None,
 ) -> lmi.TauSearch:
     r"""Largest :math:`\tau_{\max}` that :func:`certify_time_varying` certifies.
 
@@ -324,7 +325,8 @@ def max_time_varying_tau(
 
     ``upper`` (typically the constant-delay exact margin, which no time-varying certificate can
     exceed because constant delays are admissible) only says where the search starts; ``lower`` (the
-    τ_max asked about) is probed next, as the likely lower end of the bracket. The bracket is refined by
+    τ_max asked about) is probed next, as the likely lower end of the bracket; ``cap``: no τ_max above it
+    is searched (certified at ``upper = cap``, the search stops there). The bracket is refined by
     safeguarded interpolation of the LMI's optimal margin :math:`t^*(\tau_{\max})`
     (:meth:`stability.lmi._Prober.refine`); the result is always a certified probe.
     """
@@ -342,7 +344,7 @@ def max_time_varying_tau(
     tau0 = max(1.0 / (1.0 + np.linalg.norm(a, 2) + np.linalg.norm(b, 2)), 1.01 * tau_min + 1e-6)
     if lower is not None and lower > tau_min:
         tau0 = lower
-    return lmi.search_tau(run, tau0, tol=tol, upper=upper, lower=lower, secant=True)
+    return lmi.search_tau(run, tau0, tol=tol, upper=upper, lower=lower, cap=cap, secant=True)
 
 
 # --------------------------------------------------------------------------- exact referees
@@ -771,7 +773,7 @@ def certify_part(
     delayed = [(r, t) for (r, t), (_, b) in zip(results, split.blocks, strict=True) if np.any(b)]
     main = worst if worst is not None else min(delayed or results, key=lambda rt: rt[1])[0]
     tau_max = min(t for _, t in results)
-    rows = "; ".join(f"w = {', '.join(f'{x:g}' for x in r)}·x" for r in split.transform[: len(split.blocks) - 1])
+    rows = "; ".join(f"w = ({', '.join(f'{x:g}' for x in r)})·x" for r in split.transform[: len(split.blocks) - 1])
     parts = "; ".join(f"block {i + 1} {_block_text(a, b)}: {r.verdict} ({r.reason})"
                       for i, ((r, _), (a, b)) in enumerate(zip(results, split.blocks, strict=True)))
     head = (f"exact cascade ({rows} autonomous; lower block-triangular, checked in rational arithmetic), "
@@ -783,8 +785,7 @@ def certify_part(
         matrices.update({f"block {i + 1}/{k}": v for k, v in r.matrices.items()})
         mins.update({f"block {i + 1}/{k}": v for k, v in r.min_eigenvalues.items()})
     res = replace(main, reason=f"{head}: {parts}", matrices=matrices, min_eigenvalues=mins,
-                  solve_time=sum(r.solve_time for r, _ in results), tau=model.tau_max,
-                  attempts=tuple(x for r, _ in results for x in r.attempts))
+                  solve_time=sum(r.solve_time for r, _ in results), attempts=tuple(x for r, _ in results for x in r.attempts))
     return res, tau_max
 
 
@@ -792,7 +793,11 @@ def _block(
     a: np.ndarray, b: np.ndarray, model: DelayModel, ordr: int, epsilon: float, tol: float, upper: float | None,
     shared: dict[Any, Any], label: str,
 ) -> tuple[lmi.LMIResult, float]:
-    """One time-varying block: its certificate at τ_max and the largest τ_max certified (kept in ``shared``)."""
+    """One time-varying block: its certificate at τ_max and the largest τ_max certified (kept in ``shared``).
+
+    The search stops at ``upper``, the part's smallest referee bound: a block of a cascade certified there
+    does not bind the part (another block does; if none does, the judge reports the contradiction).
+    """
     from stability import lmi
 
     key = ("time-varying block", a.shape, a.tobytes(), b.tobytes(), model, ordr, epsilon, tol, upper)
@@ -806,13 +811,14 @@ def _block(
     else:
         first = search_order(ordr, model.rate)
         search = max_time_varying_tau(a, b, tau_min=model.tau_min, rate=model.rate, order=first, epsilon=epsilon,
-                                      tol=tol, upper=upper, lower=model.tau_max)
+                                      tol=tol, upper=upper, lower=model.tau_max, cap=upper)
         found = next((r for r in search.results if r.certified), None)
         tau_max = search.tau_max
         if found is not None and found.tau >= model.tau_max:
             # the certificate of [τ_min, h'] ⊇ [τ_min, h] (same rate bound) is one of [τ_min, h]: its
             # matrices satisfy the same conditions at a larger box of vertices
-            res = replace(found, reason=f"{found.reason}; certified for τ_max = {found.tau:.6g} ≥ {model.tau_max:g}")
+            res = replace(found, reason=f"{found.reason}; certified for τ_max = {found.tau:.6g} ≥ {model.tau_max:g} "
+                                        f"at order {first} (delays.search_order of the configured {ordr})")
         else:
             # the search's order does not reach h: the higher orders up to the configured one, in turn
             res = None

@@ -1182,6 +1182,8 @@ def _search(run: Any, method: str, tau0: float, cap: float | None, top: float | 
     lo: float | None = None
     hi: float | None = None
     if top is not None:
+        if probe(top).certified and cap is not None and top >= cap:
+            return _Outcome(top, 1, (probes[top],), f"certified up to tau_hi at the warm upper end {top:.6g}", ())
         if probe(top).certified:
             warm = f" (certified at the warm upper end {top:.6g}: warm start ignored)"
         else:
@@ -1402,7 +1404,7 @@ def certify_vertices(
     r = solve(_lk_for(comp, a.shape[0]), verts, epsilon=epsilon, solvers=(solver,), method=method, order=order,
               clarabel=_VERTEX_CLARABEL)
     labelled = {}
-    for vx, d in zip(vertices, r.vertex_margins, strict=True):
+    for vx, d in zip(vertices, r.vertex_margins, strict=bool(r.vertex_margins)):  # none without usable matrices
         label = ", ".join(f"{k}={vx[k]:.6g}" for k in varying)
         labelled.update({f"{name} @ {label}": val for name, val in d.items()})
     return LMIResult(**{**r.__dict__, "min_eigenvalues": labelled, "tau": float(tau)})
