@@ -122,9 +122,10 @@ def table_4_and_5() -> None:
         c, tv, tv_cpu = _warm(order, model, 0.5)
         name = "default order" if order is None else f"--order {order}"
         ok = 0.58 <= c.tau_max_lmi < bound
+        searched = delays.search_order(delays.varying_order("bessel-legendre", order), "any")
         print(f"   {name:<14} {c.verdict}: {tv:6.2f} s wall, {tv_cpu:6.2f} s CPU, ratio {tv / const:5.2f}; "
-              f"τ_max {c.tau_max_lmi:.4f} (search order {delays.search_order(delays.varying_order('bessel-legendre', order), 'any')}; "
-              f"in [0.58, 0.625): {ok}); target ≤ 2 s at the default order")
+              f"τ_max {c.tau_max_lmi:.4f} (search order {searched}; in [0.58, 0.625): {ok}); target ≤ 2 s at the "
+              "default order")
     # what the search order costs: the full-order search of the part's delayed block ż = -2.4 z(t - τ(t))
     for order in (1, 2, 3):
         delays.max_time_varying_tau([[0.0]], [[-1.5 / bound]], order=order, upper=bound, lower=0.5)

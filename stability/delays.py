@@ -700,10 +700,7 @@ def cascade(A: Any, B: Any) -> Cascade | None:
             # x_k = w - sum_{j != k} l_j x_j: columns of T⁻¹ applied to (A, B), rows j != k kept
             keep = [j for j in range(n) if j != k]
 
-            def reduced(mat: list[list[Fraction]]) -> list[list[Fraction]]:
-                return [[mat[r][c] - mat[r][k] * lq[c] for c in keep] for r in keep]
-
-            ar, br = reduced(aq), reduced(bq)
+            ar, br = ([[mat[r][c] - mat[r][k] * lq[c] for c in keep] for r in keep] for mat in (aq, bq))
             if not all(exact_float(q) for row in (*ar, *br) for q in row):
                 continue
             head = (np.array([[float(alpha)]]), np.array([[float(beta)]]))
@@ -753,8 +750,6 @@ def certify_part(
     that recurs (in another part, or another call given the same dict) is solved once; the reason says
     where it was first solved (``label``).
     """
-    from stability import lmi
-
     ordr = varying_order(method, order)
     if model.kind != "time-varying":
         res = certify_sampled(A, B, float(model.sample_period), tau_min=model.tau_min, tau_max=model.tau_max,

@@ -503,6 +503,7 @@ def test_compiled_evaluate_is_the_sum_of_its_terms():
             bi, bj = t.vblock
             d = sym[t.var][bi * n:(bi + 1) * n, bj * n:(bj + 1) * n]
             c = comp._coeff_fns[t.coeff](*[scalars[s] for s in comp.scalar_names])
-            want[t.row * n:(t.row + 1) * n, t.col * n:(t.col + 1) * n] += c * product(t.left) @ (d.T if t.vtransposed else d) @ product(t.right)
+            d = d.T if t.vtransposed else d
+            want[t.row * n:(t.row + 1) * n, t.col * n:(t.col + 1) * n] += c * product(t.left) @ d @ product(t.right)
         # same products summed in another order: equal to rounding
         np.testing.assert_allclose(got[cond.name], want, rtol=1e-12, atol=1e-12)
