@@ -40,6 +40,9 @@ __all__ = [
     "Factor",
     "compiled",
     "compiled_affine",
+    "compiled_partitioned",
+    "compiled_sampled",
+    "compiled_time_varying",
     "index_matrix",
 ]
 
@@ -510,25 +513,29 @@ def _build(method: str, order: int | None, variant: str) -> CompiledTemplate:
     return lkf.compile_template(lkf.template(method, order))
 
 
-@cache
-def _builtin(method: str, order: int | None, variant: str) -> CompiledTemplate:
+def _from_disk(key: dict[str, Any], build_template: Any) -> CompiledTemplate:
+    """A built-in compiled template from the on-disk cache (:mod:`stability.cache`), built on a miss.
+
+    ``build_template()`` (which imports :mod:`stability.lkf`, hence sympy) runs only on a miss, so a
+    warm run of any built-in template never imports sympy.
+    """
     from stability import cache as disk
 
     built: list[CompiledTemplate] = []
 
     def build() -> dict[str, Any]:
-        built.append(_build(method, order, variant))
+        built.append(build_template())
         return built[0].to_data()
 
-    data = disk.cached(
-        "lmi-template",
-        {"method": method, "order": order, "variant": variant},
-        build,
-        sources=("stability.lkf", "stability.compiled_template"),
-        libraries=("sympy",),
-    )
+    data = disk.cached("lmi-template", key, build, sources=("stability.lkf", "stability.compiled_template"),
+                       libraries=("sympy",))
     # built in this process: keep the object that also holds its symbolic template
     return built[0] if built else CompiledTemplate.from_data(data)
+
+
+@cache
+def _builtin(method: str, order: int | None, variant: str) -> CompiledTemplate:
+    return _from_disk({"method": method, "order": order, "variant": variant}, lambda: _build(method, order, variant))
 
 
 def compiled(method: str, order: int | None = None) -> CompiledTemplate:
@@ -547,3 +554,43 @@ def compiled_affine(method: str, order: int | None = None) -> CompiledTemplate:
     """
     method, order = _normalise(method, order)
     return _builtin(method, order, "affine")
+
+
+@cache
+def compiled_time_varying(order: int, rate_bounded: bool, interval: bool = False, rcc: str = "extended") -> CompiledTemplate:
+    """Compiled :func:`~stability.lkf.time_varying` template (memory, then disk cache, then derived)."""
+    key = {
+        "kind": "time-varying", "order": int(order), "rate_bounded": bool(rate_bounded), "interval": bool(interval),
+        "rcc": rcc,
+    }
+
+    def build() -> CompiledTemplate:
+        from stability import lkf
+
+        return lkf.compile_template(lkf.time_varying(order, rate_bounded, interval, rcc))
+
+    return _from_disk(key, build)
+
+
+@cache
+def compiled_sampled() -> CompiledTemplate:
+    """Compiled :func:`~stability.lkf.sampled` template (memory, then disk cache, then derived)."""
+
+    def build() -> CompiledTemplate:
+        from stability import lkf
+
+        return lkf.compile_template(lkf.sampled())
+
+    return _from_disk({"kind": "sampled"}, build)
+
+
+@cache
+def compiled_partitioned(order: int, rcc: str = "extended") -> CompiledTemplate:
+    """Compiled :func:`~stability.lkf.partitioned_template` (memory, then disk cache, then derived)."""
+
+    def build() -> CompiledTemplate:
+        from stability import lkf
+
+        return lkf.compile_template(lkf.partitioned_template(order, rcc))
+
+    return _from_disk({"kind": "partitioned", "order": int(order), "rcc": rcc}, build)

@@ -255,7 +255,8 @@ def certify_time_varying(
     first when a rate is given, then the any-rate ones: all are valid certificates for a bounded
     rate, so the first that certifies is used).
     """
-    from stability import lkf, lmi
+    from stability import compiled_template as ct
+    from stability import lmi
     a = as_matrix("A", A, square=True)
     b = as_matrix("B", B, shape=a.shape)
     model = DelayModel.create("time-varying", tau_max, tau_min=tau_min, rate=rate)
@@ -275,13 +276,13 @@ def certify_time_varying(
     result = None
     for kind in kinds:
         if kind == "partitioned":
-            comp = lkf.compiled_partitioned(int(order), rcc)
+            comp = ct.compiled_partitioned(int(order), rcc)
             h = model.tau_max
             verts = [{"tau_max": h, "tau_lo": lo, "tau_hi": hi} for lo in (0.0, h / 2) for hi in (h / 2, h)]
             varying = ("tau_lo", "tau_hi")
         else:
             bounded = kind == "bounded"
-            comp = lkf.compiled_time_varying(int(order), bounded, interval, rcc)
+            comp = ct.compiled_time_varying(int(order), bounded, interval, rcc)
             verts = tv_vertices(model.tau_min, model.tau_max, model.rate if bounded else ANY)
             varying = _VARYING
         label = "any rate, window halved" if kind == "partitioned" else f"{kind} rate"
@@ -558,14 +559,15 @@ def certify_sampled(
     :math:`T + \tau_{\max}` old and at least :math:`\tau_{\min}`: the any-rate time-varying certificate of
     that interval (:func:`certify_time_varying`) covers every such sawtooth, conservatively.
     """
-    from stability import lkf, lmi
+    from stability import compiled_template as ct
+    from stability import lmi
     a = as_matrix("A", A, square=True)
     b = as_matrix("B", B, shape=a.shape)
     model = DelayModel.create("sampled", tau_max, tau_min=tau_min, sample_period=period)
     T = float(model.sample_period)
     first = None
     if model.tau_max == 0.0:
-        comp = lkf.compiled_sampled()
+        comp = ct.compiled_sampled()
         verts = [{"tau_t": 0.0, "rho": 0.0}, {"tau_t": 0.0, "rho": T}, {"tau_t": T, "rho": 0.0}]
         first = lmi.certify_vertices(
             comp, a, b, verts, varying=("tau_t", "rho"), method=SAMPLED_METHOD, order=None, tau=T, epsilon=epsilon

@@ -66,6 +66,9 @@ from stability.compiled_template import (
     Factor,
     compiled,
     compiled_affine,
+    compiled_partitioned,
+    compiled_sampled,
+    compiled_time_varying,
 )
 from stability.exceptions import ComputationError, ConfigError
 from stability.methods import FIXED_ORDER
@@ -92,6 +95,9 @@ __all__ = [
     "compile_template",
     "compiled",
     "compiled_affine",
+    "compiled_partitioned",
+    "compiled_sampled",
+    "compiled_time_varying",
     "delay_independent",
     "derive",
     "legendre_derivative_coefficients",
@@ -1361,32 +1367,6 @@ def time_varying(order: int, rate_bounded: bool, interval: bool = False, rcc: st
     return derive(time_varying_functional(order, rate_bounded=rate_bounded, interval=interval, rcc=rcc))
 
 
-def _disk_compiled(key: dict[str, Any], derive_template: Any) -> CompiledTemplate:
-    """A compiled template from the on-disk cache (:mod:`stability.cache`), derived on a miss."""
-    from stability import cache as disk
-
-    built: list[CompiledTemplate] = []
-
-    def build() -> dict[str, Any]:
-        built.append(compile_template(derive_template()))
-        return built[0].to_data()
-
-    data = disk.cached(
-        "lmi-template", key, build, sources=("stability.lkf", "stability.compiled_template"), libraries=("sympy",)
-    )
-    return built[0] if built else CompiledTemplate.from_data(data)
-
-
-@cache
-def compiled_time_varying(order: int, rate_bounded: bool, interval: bool = False, rcc: str = "extended") -> CompiledTemplate:
-    """Compiled :func:`time_varying` template (memory, then disk cache, then derived)."""
-    key = {
-        "kind": "time-varying", "order": int(order), "rate_bounded": bool(rate_bounded), "interval": bool(interval),
-        "rcc": rcc,
-    }
-    return _disk_compiled(key, lambda: time_varying(order, rate_bounded, interval, rcc))
-
-
 # --------------------------------------------------------------------------- sampled data
 
 #: Time since the held sample was taken (τ(t) = t - t_k) and time left until the next one (ρ = t_{k+1} - t).
@@ -1500,11 +1480,6 @@ def sampled() -> LMITemplate:
     return derive(sampled_functional())
 
 
-@cache
-def compiled_sampled() -> CompiledTemplate:
-    """Compiled :func:`sampled` template (memory, then disk cache, then derived)."""
-    return _disk_compiled({"kind": "sampled"}, sampled)
-
 
 # --------------------------------------------------------------------------- any rate, partitioned window
 
@@ -1599,7 +1574,3 @@ def partitioned_template(order: int, rcc: str = "extended") -> LMITemplate:
     )
 
 
-@cache
-def compiled_partitioned(order: int, rcc: str = "extended") -> CompiledTemplate:
-    """Compiled :func:`partitioned_template` (memory, then disk cache, then derived)."""
-    return _disk_compiled({"kind": "partitioned", "order": int(order), "rcc": rcc}, lambda: partitioned_template(order, rcc))

@@ -129,3 +129,13 @@ def test_warm_certificate_imports_neither_sympy_nor_casadi(private_cache: Path) 
     assert "sympy" in _modules_after(run, {**env, "STABILITY_CACHE": "off"})
     # the commands that only print never load the numerics
     assert _modules_after("from stability.cli import main\nmain(['config'])", env) == []
+
+
+@pytest.mark.slow
+def test_warm_time_varying_certificate_imports_no_sympy(private_cache: Path) -> None:
+    """The time-varying templates come from the disk cache too (compiled_template, not lkf, serves them)."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "STABILITY_CACHE_DIR": str(private_cache)}
+    run = ("from stability.cli import main\nmain(['certify', '--protocol', 'symmetric', '--delay', 'time-varying', "
+           "'--tau', '0.5', '--rate', 'any', '--json'])")
+    assert "sympy" in _modules_after(run, env)  # fills the cache: derives with sympy
+    assert _modules_after(run, env) == []
