@@ -166,11 +166,13 @@ def _build_parser() -> argparse.ArgumentParser:
         epilog=(
             "examples:\n"
             "  stability report -o reports/paper --force      # the paper's configuration\n"
-            "  stability report study.toml -o out/study"
+            "  stability report study.toml -o out/study\n"
+            "  stability report examples/ur5.toml --protocol symmetric -o out/ur5"
         ),
     )
     _add_common(p)
     p.add_argument("-o", "--output", type=Path, required=True, help="directory to write the report into")
+    p.add_argument("--protocol", choices=PROTOCOLS, help="coupling law")
     p.add_argument("--force", action="store_true", help="replace a directory this tool did not create")
     p.add_argument("--quick", action="store_true", help="shorter simulations (for a first look; stated in the report)")
 
@@ -517,6 +519,8 @@ def _cmd_report(args: argparse.Namespace) -> int:
     from stability.verdict import CERTIFIED
 
     cfg = _load(args)
+    if args.protocol is not None:
+        cfg = cfg.with_overrides(coupling={"protocol": args.protocol})
     if sys.stderr.isatty():
         from rich.progress import Progress
 
