@@ -58,13 +58,15 @@ REGENERATE = "stability report -o reports/paper --force"
 
 @dataclass(frozen=True)
 class Figure:
-    """One figure: file stem, caption (what it shows and the metric behind it), and its PNG bytes."""
+    """One figure: file stem, caption (what it shows and the metric behind it), its PNG and SVG bytes,
+    and the y-labels of the panels drawn (one per joint in the per-joint figures)."""
 
     name: str
     title: str
     caption: str
     png: bytes
     svg: bytes
+    panels: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -80,12 +82,97 @@ class ReportResult:
 
 
 def _figure(fig: plt.Figure, name: str, title: str, caption: str) -> Figure:
+    panels = tuple(ax.get_ylabel() for ax in fig.axes if ax.get_visible())
     png, svg = io.BytesIO(), io.BytesIO()
     # Fixed metadata keeps the files identical from run to run (no creation date inside).
     fig.savefig(png, format="png", dpi=110, bbox_inches="tight", metadata={"Software": None})
     fig.savefig(svg, format="svg", bbox_inches="tight", metadata={"Date": None, "Creator": None})
     plt.close(fig)
-    return Figure(name, title, caption, png.getvalue(), svg.getvalue())
+    return Figure(name, title, caption, png.getvalue(), svg.getvalue(), panels)
+
+
+def regenerate_command(cfg: Config) -> str:
+    """The command that writes this report again: the paper's, or ``stability report FILE`` with
+    ``--protocol`` when that is how ``cfg`` differs from its file (other changes are named as such)."""
+    from stability.config import load_config
+
+    path = Path(cfg.source)
+    if not path.is_file():
+        return REGENERATE
+    try:
+        on_file = load_config(path)
+    except (OSError, ValueError):  # the file changed since: say only what was read
+        return f"stability report {cfg.source} -o DIR"
+    command = f"stability report {cfg.source}"
+    if on_file.coupling.protocol != cfg.coupling.protocol:
+        on_file = on_file.with_overrides(coupling={"protocol": cfg.coupling.protocol})
+        command += f" --protocol {cfg.coupling.protocol}"
+    command += " -o DIR"
+    if on_file.to_dict() != cfg.to_dict():
+        command += " (plus changes made through the API: see the configuration table)"
+    return command
+
+
+# --------------------------------------------------------------------------------------------
+# the robot: where its model came from and how its properties were checked
+# --------------------------------------------------------------------------------------------
+
+_BUILTIN_JOINTS = ("joint 1 (yaw)", "joint 2", "joint 3")
+
+
+def joint_names(cfg: Config) -> tuple[str, ...]:
+    """Panel and row labels of the joints: the URDF joint names, else the built-in arm's."""
+    if cfg.robot.urdf is not None:
+        from stability.urdf import parse_urdf
+
+        chain = parse_urdf(cfg.robot.urdf, cfg.robot.base, cfg.robot.tip)
+        return tuple(f"joint {k + 1}: {j.name}" for k, j in enumerate(chain.joints))
+    n = cfg.robot.dof
+    return _BUILTIN_JOINTS if n == 3 else tuple(f"joint {k + 1}" for k in range(n))
+
+
+def _urdf_labels(path: str) -> tuple[str, dict[str, str]]:
+    """The ``<robot name>`` and each joint's child link (the chain keeps only joint names)."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(path).getroot()  # already parsed and validated by stability.urdf
+    children = {j.get("name", ""): (j.find("child").get("link", "") if j.find("child") is not None else "")
+                for j in root.iter("joint")}
+    return root.get("name", ""), children
+
+
+def robot_view(cfg: Config, model: Any) -> dict[str, Any]:
+    """What the model section says about the arm: for a URDF arm the file (path, SHA-256), the chain
+    base → tip and one row per joint; the state its matrices are shown at."""
+    r = cfg.robot
+    if r.urdf is None:
+        return {"kind": "builtin", "geometry": r.geometry, "n": r.dof, "masses": list(r.masses),
+                "lengths": list(r.lengths), "radii": list(r.radii), "at": None}
+    chain = model.chain
+    name, children = _urdf_labels(r.urdf)
+    # C(q, 0) = 0: the velocity at which C is shown is the desired trajectory's at t = 0 (a ω)
+    dq = (np.array(cfg.trajectory.amplitude) * np.array(cfg.trajectory.omega)).tolist()
+    joints = [{"index": k + 1, "name": j.name, "type": j.kind, "child": children.get(j.name, ""),
+               "axis": [float(a) for a in j.axis], "lower": float(j.lower), "upper": float(j.upper),
+               "mass": float(j.body.mass)} for k, j in enumerate(chain.joints)]
+    return {"kind": "urdf", "name": name, "file": Path(r.urdf).name, "path": r.urdf, "sha256": chain.digest,
+            "base": chain.base, "tip": chain.tip, "n": chain.n, "joints": joints,
+            "at": {"q": list(r.q0), "dq": dq}}
+
+
+def _check_methods(*, urdf: bool) -> dict[str, str]:
+    """How each property of :class:`stability.model.ModelChecks` was decided (docs/urdf.md)."""
+    if urdf:  # a float CasADi graph: no exact identities, so the checks are sampled
+        return {
+            "M symmetric": "sampled: at random states within the joint limits (not exact)",
+            "Mdot - 2C skew-symmetric": "sampled: at random states within the joint limits and random q̇ (not exact)",
+            "M positive definite": "sampled: random points of the box of joint limits plus a Nelder–Mead refinement",
+        }
+    return {
+        "M symmetric": "exact: symbolic, M − Mᵀ expands to 0",
+        "Mdot - 2C skew-symmetric": "exact: symbolic, N + Nᵀ expands to 0 for N = Ṁ − 2C",
+        "M positive definite": "numeric: a grid of the angles M depends on plus a Nelder–Mead refinement",
+    }
 
 
 # --------------------------------------------------------------------------------------------
@@ -223,7 +310,7 @@ def compute_report(cfg: Config, *, quick: bool = False, progress: Progress | Non
     """Compute every part of the report of ``cfg`` (model, certificate, exact roots, audit, simulations)."""
     notify: Progress = progress or (lambda name, frac: None)
     timings: dict[str, float] = {}
-    data: dict[str, Any] = {"config": cfg.to_dict(), "source": cfg.source, "regenerate": REGENERATE}
+    data: dict[str, Any] = {"config": cfg.to_dict(), "source": cfg.source, "regenerate": regenerate_command(cfg)}
     figures: list[Figure] = []
 
     def step(name: str, frac: float, fn: Callable[[], Any]) -> Any:
@@ -234,8 +321,11 @@ def compute_report(cfg: Config, *, quick: bool = False, progress: Progress | Non
         return value
 
     # The proof audit (symbolic claims and the paper's LMI grid, about half the report's work) does
-    # not depend on anything else the report computes: it runs in a second process meanwhile.
+    # not depend on anything else the report computes: it runs in a second process meanwhile. So do
+    # the protocol and noise studies: they need simulators (paper, compensated, noisy) that the rest
+    # does not, and compiling them is most of a URDF report's time.
     audit_job = _start(_audit_data, cfg)
+    network_job = _start(functools.partial(_network_studies, quick=quick), cfg)
 
     import sympy as sp
 
@@ -243,13 +333,17 @@ def compute_report(cfg: Config, *, quick: bool = False, progress: Progress | Non
 
     model = step("model", 0.0, lambda: derive_model(cfg.robot))
     checks = step("model checks", 0.05, lambda: model.checks)
+    robot = robot_view(cfg, model)
+    joints = joint_names(cfg)
+    robot["joint_labels"] = list(joints)
     if cfg.robot.urdf is None:
         display = step("model display", 0.08, lambda: {k: model.display(k) for k in ("M", "C", "G")})
-    else:  # a URDF model is a CasADi graph (docs/urdf.md): its matrices at q0, q̇ = 0
-        values = model.evaluate(cfg.robot.q0)
+    else:  # a URDF model is a CasADi graph (docs/urdf.md): its matrices at one state, numerically
+        values = model.evaluate(robot["at"]["q"], robot["at"]["dq"])
         display = {k: sp.Matrix(values[k]).evalf(6) for k in ("M", "C", "G")}
     data["model"] = {
-        "geometry": cfg.robot.geometry if cfg.robot.urdf is None else f"URDF {cfg.robot.urdf} (numeric at q0)",
+        "geometry": cfg.robot.geometry,
+        "robot": robot,
         "M": [[str(e) for e in row] for row in display["M"].tolist()],
         "C": [[str(e) for e in row] for row in display["C"].tolist()],
         "G": [str(e) for e in display["G"]],
@@ -258,27 +352,32 @@ def compute_report(cfg: Config, *, quick: bool = False, progress: Progress | Non
             x: rf"\dot q_{{{x.name[2:]}}}" for x in display[k].free_symbols if x.name.startswith("dq")
         }) for k in ("M", "C", "G")},
         "checks": checks.as_dict(),
-        "bounds": {"m_min": checks.m_min, "m_max": checks.m_max},
+        "check_method": _check_methods(urdf=cfg.robot.urdf is not None),
+        "bounds": {"m_min": checks.m_min, "m_max": checks.m_max, "argmin": list(checks.argmin),
+                   "argmax": list(checks.argmax)},
     }
-    cert = step("certificate", 0.15, lambda: certify(cfg))
+    # the simulators this process needs are compiled first: the worker's protocol study needs the
+    # configured run's last, and finds it on disk
+    timings.update(_controller_sections(cfg, data, figures, notify, quick=quick, joints=joints))
+    cert = step("certificate", 0.3, lambda: certify(cfg))
     data["certificate"] = cert.to_dict()
     # the certificate's parts and their exact analysis, not a second split and root analysis
-    study = step("margin study", 0.3, lambda: margin_study_of(cert, epsilon=cfg.certify.epsilon))
+    study = step("margin study", 0.45, lambda: margin_study_of(cert, epsilon=cfg.certify.epsilon))
     data["margin_study"] = study.to_dict()
-    figures.append(step("roots figure", 0.45, lambda: roots_figure(cert)))
-    fig, abscissa = step("abscissa figure", 0.5, lambda: abscissa_figure(cert))
+    figures.append(step("roots figure", 0.6, lambda: roots_figure(cert)))
+    fig, abscissa = step("abscissa figure", 0.65, lambda: abscissa_figure(cert))
     figures.append(fig)
     data["abscissa"] = abscissa
     if cfg.report.chart is not None:  # [report] chart = {x = ..., y = ...}: a certify sweep and its chart
         from stability.chart import report_chart
 
-        chart, data["chart"] = step("stability chart", 0.51, lambda: report_chart(cfg, quick=quick))
+        chart, data["chart"] = step("stability chart", 0.75, lambda: report_chart(cfg, quick=quick))
         x, y = cfg.report.chart
         figures.append(_figure(chart, "chart", f"Stability chart over {x} and {y}", (
             "Shaded: exactly stable (from the characteristic roots); black: the exact boundary; hatched: grid points "
             "the LMI certifies; blue dots: the largest delay the LMI certifies; star: the configured point "
             "(docs/sweep.md).")))
-    timings.update(simulation_sections(cfg, data, figures, notify, quick=quick))
+    timings.update(_network_sections(cfg, data, figures, notify, quick=quick, joints=joints, network=network_job))
     extra = _extra_sections(cfg, cert, quick=quick, step=step)
     data["sections"] = [
         {"id": sec.id, "title": sec.title, "template": sec.template, "after": sec.after, "data": sec.data,
@@ -291,7 +390,7 @@ def compute_report(cfg: Config, *, quick: bool = False, progress: Progress | Non
     data["audit"], timings["proof audit"] = audit_job()
     timings["proof audit (waited for)"] = time.perf_counter() - waited
     data["timings"] = timings
-    data["figures"] = [{"name": f.name, "title": f.title, "caption": f.caption} for f in figures]
+    data["figures"] = [{"name": f.name, "title": f.title, "caption": f.caption, "panels": list(f.panels)} for f in figures]
     return ReportContent(data=data, figures=tuple(figures), verdict=cert.verdict)
 
 
@@ -495,14 +594,14 @@ def _mathml(latex: Any, display: bool = False) -> Any:
     return Markup(to_mathml(str(latex or ""), display=display))  # to_mathml escapes what it cannot render
 
 
-def _figure_view(fig: Figure) -> dict[str, str]:
+def _figure_view(fig: Figure) -> dict[str, Any]:
     src = "data:image/png;base64," + base64.b64encode(fig.png).decode("ascii")
-    return {"name": fig.name, "title": fig.title, "caption": fig.caption, "src": src}
+    return {"name": fig.name, "title": fig.title, "caption": fig.caption, "src": src, "panels": list(fig.panels)}
 
 
 def render_html(data: dict[str, Any], figures: list[Figure]) -> str:
     """The report page from its data and figures (a pure function of them)."""
-    from markupsafe import Markup
+    from markupsafe import Markup, escape
 
     env = _environment()
     cert = data["certificate"]
@@ -551,8 +650,9 @@ def render_html(data: dict[str, Any], figures: list[Figure]) -> str:
         "config_rows": [[sec, key, json.dumps(val)] for sec, vals in data["config"].items() for key, val in vals.items()],
         "model": m,
         "model_tables": model_tables,
-        "model_checks": [[k, Markup("<span class='holds'>pass</span>") if v else Markup("<span class='fails'>FAIL</span>")]
-                         for k, v in m["checks"].items()],
+        "model_checks": [[escape(k), Markup("<span class='holds'>pass</span>" if v else "<span class='fails'>FAIL</span>"),
+                          escape(m.get("check_method", {}).get(k, ""))] for k, v in m["checks"].items()],
+        "robot": m.get("robot") or {"kind": "builtin", "geometry": m.get("geometry", ""), "at": None},
         "audit": _audit_view(data["audit"]) if "audit" in data else None,
         "part_rows": [_part_row(p) for p in cert["parts"]],
         "min_rows": [[k, f"{v:.4g}"] for k, v in cert["min_eigenvalues"].items()],
@@ -562,7 +662,8 @@ def render_html(data: dict[str, Any], figures: list[Figure]) -> str:
         "study_intervals": ", ".join(f"[{_num(lo)}, {_num(hi)})" for lo, hi in ex["intervals"]) or "none",
         "study_note": note,
         "figures": views,
-        "simulation": _simulation_view(data["simulation"]) if "simulation" in data else None,
+        "simulation": (_simulation_view(data["simulation"], m.get("robot", {}).get("joint_labels"))
+                       if "simulation" in data else None),
         "simulation_figures": [views[f.name] for f in figures if f.name not in builtin and f.name not in section_figures],
         "timing_rows": [[k, f"{v:.2f}"] for k, v in data["timings"].items()],
         "sections_after": sections_after,
@@ -616,7 +717,7 @@ def _metric_row(name: str, met: dict[str, Any] | None) -> list[str]:
             f"{np.mean(met['chattering_tv']):.3g}", f"{np.mean(met['chattering_hf']):.3g}"]
 
 
-def _simulation_view(sim: dict[str, Any]) -> dict[str, Any]:
+def _simulation_view(sim: dict[str, Any], joints: list[str] | None = None) -> dict[str, Any]:
     rows = []
     if "configured run" in sim:
         rows.append(_metric_row("configured run", sim["configured run"]["metrics"]))
@@ -629,25 +730,29 @@ def _simulation_view(sim: dict[str, Any]) -> dict[str, Any]:
     for level, met in zip(noise.get("levels", []), noise.get("metrics", []), strict=False):
         rows.append(_metric_row(f"noise d = {100 * level:g} %", met))
     window = sim.get("configured run", {}).get("metrics", {}) or {}
+    joint_rows = []
+    if window:  # the configured run, one row per joint (network means over the robots)
+
+        def col(key: str) -> np.ndarray:
+            arr = np.asarray(window[key], dtype=float)
+            return arr.mean(axis=0) if arr.ndim == 2 else arr
+
+        cols = [col(k) for k in ("tracking_rms", "mean_tracking", "sync_rms", "torque_rms", "chattering_tv")]
+        n = len(cols[0])
+        names = list(joints) if joints is not None and len(joints) == n else [f"joint {k + 1}" for k in range(n)]
+        joint_rows = [[names[k], *(f"{c[k]:.3g}" for c in cols)] for k in range(n)]
     note = (
         f"Simulated {sim['duration']:g} s per run"
         + (" (quick mode: shortened runs)" if sim.get("quick") else "")
         + (f"; metrics over the last {window.get('window', 0):g} s" if window else "")
         + ". Per joint values are network means."
     )
-    return {"note": note, "rows": rows}
+    return {"note": note, "rows": rows, "joint_rows": joint_rows}
 
 
 # --------------------------------------------------------------------------------------------
 # simulation and audit sections
 # --------------------------------------------------------------------------------------------
-
-_JOINTS = ("joint 1 (yaw)", "joint 2", "joint 3")
-
-
-def _joint_name(k: int, n: int) -> str:
-    return _JOINTS[k] if n == 3 else f"joint {k + 1}"
-
 
 def _joint_axes(n: int) -> tuple[Any, np.ndarray]:
     """One panel per joint: a column for up to 3 joints, two columns (row by row) beyond."""
@@ -657,10 +762,11 @@ def _joint_axes(n: int) -> tuple[Any, np.ndarray]:
                              squeeze=False)
     if n % cols:
         axes[-1, -1].set_visible(False)
+        axes[-2, -1].xaxis.set_tick_params(labelbottom=True)  # sharex hid them: nothing is below it now
     return fig, axes
 
 
-def _trajectory_figures(run: Any, cfg: Config) -> list[Figure]:
+def _trajectory_figures(run: Any, cfg: Config, joints: tuple[str, ...]) -> list[Figure]:
     """Positions and velocities of every robot against the desired trajectory (paper Figs. 3, 8, 10)."""
     t = run.t
     sl = slice(None, None, max(1, t.size // 2000))
@@ -679,7 +785,7 @@ def _trajectory_figures(run: Any, cfg: Config) -> list[Figure]:
             for i in range(values.shape[1]):
                 ax.plot(t[sl], values[sl, i, k], lw=1.0, label=f"robot {i + 1}")
             ax.plot(t[sl], desired[sl, k], "k--", lw=1.0, label="desired")
-            ax.set_ylabel(f"{_joint_name(k, n)} ({unit})", fontsize=8)
+            ax.set_ylabel(f"{joints[k]} ({unit})", fontsize=8)
             ax.grid(alpha=0.3)
         axes[0].legend(fontsize=7, ncol=4, loc="upper right")
         for ax in grid[-1] if n % 2 == 0 or n <= 3 else (grid[-1, 0], grid[-2, -1]):
@@ -687,7 +793,8 @@ def _trajectory_figures(run: Any, cfg: Config) -> list[Figure]:
         fig.suptitle(f"{run.protocol} protocol, {run.controller.upper()}, τ = {run.delay:g} s", fontsize=10)
         if name == "positions" and m is not None:
             caption = (
-                f"Positions q_i(t) of the {values.shape[1]} robots against q_d(t) (dashed); nonlinear arms, "
+                f"Positions q_i(t) of the {values.shape[1]} robots against q_d(t) (dashed), one panel per joint "
+                f"({', '.join(joints)}); nonlinear arms, "
                 f"{run.controller.upper()}, {run.protocol} protocol, RK4 step {run.step:g} s ({run.backend}). "
                 f"Over the last {m.window:g} s: tracking RMS per joint (network mean) "
                 + ", ".join(f"{v:.3g}" for v in np.mean(m.tracking_rms, axis=0))
@@ -706,7 +813,7 @@ def _trajectory_figures(run: Any, cfg: Config) -> list[Figure]:
     return figs
 
 
-def _torque_figure(study: dict[str, Any]) -> Figure:
+def _torque_figure(study: dict[str, Any], joints: tuple[str, ...]) -> Figure:
     s = study["series"]
     t = np.asarray(s["t"])
     smc, sos = np.asarray(s["tau_smc"]), np.asarray(s["tau_sosmc"])
@@ -715,29 +822,30 @@ def _torque_figure(study: dict[str, Any]) -> Figure:
     for k in range(n):
         axes[k, 0].plot(t, smc[:, k], lw=0.6, color="tab:red")
         axes[k, 1].plot(t, sos[:, k], lw=0.8, color="tab:blue")
-        axes[k, 0].set_ylabel(f"τ{k + 1} (N·m)", fontsize=8)
         for ax in axes[k]:
+            ax.set_ylabel(f"{joints[k]}\nτ (N·m)", fontsize=8)
             ax.grid(alpha=0.3)
     axes[0, 0].set_title("classical SMC (Fig. 7a)", fontsize=9)
     axes[0, 1].set_title("second-order SMC (Fig. 7b)", fontsize=9)
     for ax in axes[-1]:
         ax.set_xlabel("t (s)")
     caption = (
-        "Torques of robot 1 under the classical SMC and the SOSMC on the same network. Chattering index over the "
+        "Torques of robot 1 under the classical SMC (left) and the SOSMC (right) on the same network, one row per "
+        "joint. Chattering index over the "
         f"metrics window: total variation of the torque per second is {study['tv_ratio']:.3g}× larger for the SMC; "
         f"share of torque power above 10 Hz {study['hf_smc']:.3g} (SMC) against {study['hf_sosmc']:.3g} (SOSMC)."
     )
     return _figure(fig, "torques", "Chattering: classical SMC against SOSMC", caption)
 
 
-def _sync_figure(study: dict[str, Any]) -> Figure:
+def _sync_figure(study: dict[str, Any], joints: tuple[str, ...]) -> Figure:
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.2, 5.6), sharex=True)
     lines = []
     for proto, block in study.items():
         t = np.asarray(block["t"])
         ax1.semilogy(t, np.maximum(np.asarray(block["sync_error"]), 1e-12), lw=1.0, label=proto)
         mean = np.asarray(block["mean_tracking_error"])
-        ax2.plot(t, mean[:, 0], lw=1.0, label=f"{proto}, joint 1")
+        ax2.plot(t, mean[:, 0], lw=1.0, label=f"{proto}, {joints[0]}")
         pred = block["predicted"].get("offset")
         meas = block["measured_offset"]
         lines.append(
@@ -748,7 +856,7 @@ def _sync_figure(study: dict[str, Any]) -> Figure:
     ax1.set_ylabel("sync error (rad)")
     ax1.legend(fontsize=7)
     ax1.grid(alpha=0.3, which="both")
-    ax2.set_ylabel("mean η, joint 1 (rad)")
+    ax2.set_ylabel(f"mean η, {joints[0]} (rad)", fontsize=8)
     ax2.set_xlabel("t (s)")
     ax2.legend(fontsize=7)
     ax2.grid(alpha=0.3)
@@ -760,14 +868,14 @@ def _sync_figure(study: dict[str, Any]) -> Figure:
     return _figure(fig, "sync", "Synchronisation and the common mode, per protocol", caption)
 
 
-def _noise_figure(study: dict[str, Any]) -> Figure:
+def _noise_figure(study: dict[str, Any], joints: tuple[str, ...]) -> Figure:
     t = np.asarray(study["series"]["t"])
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9.0, 3.6))
     for d in study["levels"]:
         eta = np.asarray(study["series"][f"{d:g}"])
         ax1.plot(t, eta[:, 0], lw=0.8, label=f"{100 * d:g} %")
     ax1.set_xlabel("t (s)")
-    ax1.set_ylabel("robot 1, joint 1: η (rad)")
+    ax1.set_ylabel(f"robot 1, {joints[0]}: η (rad)", fontsize=8)
     ax1.legend(fontsize=7, title="noise d", title_fontsize=7)
     ax1.grid(alpha=0.3)
     levels = 100 * np.asarray(study["levels"])
@@ -784,35 +892,81 @@ def _noise_figure(study: dict[str, Any]) -> Figure:
     return _figure(fig, "noise", "Robustness to measurement noise", caption)
 
 
+def _sim_kwargs(cfg: Config, quick: bool) -> dict[str, Any]:
+    return {"duration": min(cfg.simulation.duration, 3.0)} if quick else {}
+
+
+def _network_studies(cfg: Config, *, quick: bool = False) -> tuple[dict[str, Any], dict[str, Any], dict[str, float]]:
+    """The protocol study and the noise sweep of ``cfg`` and the seconds each took (a worker runs them).
+
+    The configured protocol comes last in the protocol study (its simulator is the configured
+    run's, which this process's parent compiles meanwhile: by then it is on disk)."""
+    from stability.config import PROTOCOLS
+    from stability.simulate import noise_study, sync_study
+
+    kwargs = _sim_kwargs(cfg, quick)
+    protocols = [p for p in PROTOCOLS if p != cfg.coupling.protocol] + [cfg.coupling.protocol]
+    t0 = time.perf_counter()
+    sync = sync_study(cfg, protocols=protocols, **kwargs)
+    t1 = time.perf_counter()
+    noise = noise_study(cfg, **kwargs)
+    return sync, noise, {"simulation: protocols": t1 - t0, "simulation: noise sweep": time.perf_counter() - t1}
+
+
 def simulation_sections(cfg: Config, data: dict[str, Any], figures: list[Figure], notify: Progress,
-                        *, quick: bool = False) -> dict[str, float]:
-    """Run the simulations behind the paper's Figs. 3–10 and add their figures and metrics."""
-    from stability.simulate import chattering_study, noise_study, simulate, sync_study
+                        *, quick: bool = False, joints: tuple[str, ...] | None = None,
+                        network: Callable[[], Any] | None = None) -> dict[str, float]:
+    """Run the simulations behind the paper's Figs. 3–10 and add their figures and metrics.
+
+    ``joints`` labels the per-joint panels (default :func:`joint_names`); ``network`` waits for
+    :func:`_network_studies` started elsewhere (default: run them here)."""
+    joints = joint_names(cfg) if joints is None else joints
+    timings = _controller_sections(cfg, data, figures, notify, quick=quick, joints=joints)
+    timings.update(_network_sections(cfg, data, figures, notify, quick=quick, joints=joints, network=network))
+    return timings
+
+
+def _timed(timings: dict[str, float], notify: Progress, name: str, frac: float, fn: Callable[[], Any]) -> Any:
+    notify(name, frac)
+    t0 = time.perf_counter()
+    value = fn()
+    timings[name] = time.perf_counter() - t0
+    return value
+
+
+def _controller_sections(cfg: Config, data: dict[str, Any], figures: list[Figure], notify: Progress,
+                         *, quick: bool, joints: tuple[str, ...]) -> dict[str, float]:
+    """The configured run (Figs. 3, 8, 10) and SMC against SOSMC (Fig. 7), in this process."""
+    from stability.simulate import chattering_study, simulate
 
     timings: dict[str, float] = {}
-    kwargs: dict[str, Any] = {"duration": min(cfg.simulation.duration, 3.0)} if quick else {}
-    sim: dict[str, Any] = {"quick": quick, "duration": kwargs.get("duration", cfg.simulation.duration)}
-
-    def timed(name: str, frac: float, fn: Callable[[], Any]) -> Any:
-        notify(name, frac)
-        t0 = time.perf_counter()
-        value = fn()
-        timings[name] = time.perf_counter() - t0
-        return value
-
-    run = timed("simulation: configured run", 0.55, lambda: simulate(cfg, **kwargs))
+    kwargs = _sim_kwargs(cfg, quick)
+    sim = data.setdefault("simulation", {})
+    sim.update({"quick": quick, "duration": kwargs.get("duration", cfg.simulation.duration)})
+    run = _timed(timings, notify, "simulation: configured run", 0.1, lambda: simulate(cfg, **kwargs))
     sim["configured run"] = {"metrics": run.metrics.to_dict() if run.metrics else None, "backend": run.backend,
                              "real_time_factor": run.real_time_factor}
-    figures.extend(_trajectory_figures(run, cfg))
-    chat = timed("simulation: SMC vs SOSMC", 0.65, lambda: chattering_study(cfg, **kwargs))
+    figures.extend(_trajectory_figures(run, cfg, joints))
+    chat = _timed(timings, notify, "simulation: SMC vs SOSMC", 0.2, lambda: chattering_study(cfg, **kwargs))
     sim["chattering"] = {k: v for k, v in chat.items() if k != "series"}
-    figures.append(_torque_figure(chat))
-    sync = timed("simulation: protocols", 0.75, lambda: sync_study(cfg, **kwargs))
+    figures.append(_torque_figure(chat, joints))
+    return timings
+
+
+def _network_sections(cfg: Config, data: dict[str, Any], figures: list[Figure], notify: Progress,
+                      *, quick: bool, joints: tuple[str, ...], network: Callable[[], Any] | None) -> dict[str, float]:
+    """Synchronisation per protocol (Figs. 8–10) and the noise sweep (Figs. 3–6), from ``network``."""
+    from stability.config import PROTOCOLS
+
+    timings: dict[str, float] = {}
+    sync, noise, seconds = _timed(timings, notify, "simulation: protocols and noise (waited for)", 0.85,
+                                  network or (lambda: _network_studies(cfg, quick=quick)))
+    timings.update(seconds)
+    sync = {p: sync[p] for p in PROTOCOLS if p in sync}  # shown in the usual order, whatever order they ran in
+    sim = data.setdefault("simulation", {})
     sim["protocols"] = {p: {k: v for k, v in b.items() if k not in ("t", "sync_error", "mean_tracking_error")}
                         for p, b in sync.items()}
-    figures.append(_sync_figure(sync))
-    noise = timed("simulation: noise sweep", 0.85, lambda: noise_study(cfg, **kwargs))
+    figures.append(_sync_figure(sync, joints))
     sim["noise"] = {k: v for k, v in noise.items() if k != "series"}
-    figures.append(_noise_figure(noise))
-    data["simulation"] = sim
+    figures.append(_noise_figure(noise, joints))
     return timings

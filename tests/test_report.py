@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+import hashlib
 import importlib
 import json
 import os
+import re
 import shutil
+import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import pytest
 
+from stability.api import certify as api_certify
 from stability.cli import main
 from stability.config import load_config
 from stability.report import MARKER, build_report, write_report
@@ -260,3 +265,182 @@ def test_extra_section_renders_where_its_builder_asks(tmp_path, monkeypatch) -> 
     at_end = {**section, "after": None}
     html = report_mod.render_html(_minimal_data(sections=[at_end]), [])
     assert html.index('<section id="sec-demo">') > html.index("<h2>Certificate")
+
+
+# --- issue 14: a report of a robot read from URDF -------------------------------------------
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+PLANAR2 = EXAMPLES / "planar2.urdf"
+
+
+def _urdf_facts(path: Path) -> dict:
+    """What the URDF file says, read here with ElementTree (not through stability.urdf): the robot's
+    name, the moving joints in order with their child links, and the file's SHA-256."""
+    root = ET.parse(path).getroot()
+    moving = [(j.get("name"), j.find("child").get("link")) for j in root.iter("joint") if j.get("type") != "fixed"]
+    return {"name": root.get("name"), "joints": moving, "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
+
+
+@pytest.fixture(scope="module")
+def urdf_cfg():
+    # planar2 (2 joints) is certified under the symmetric protocol; a short run keeps it fast
+    return load_config(EXAMPLES / "planar2.toml").with_overrides(
+        coupling={"protocol": "symmetric"}, simulation={"duration": 1.0})
+
+
+@pytest.fixture(scope="module")
+def urdf_built(urdf_cfg, tmp_path_factory):
+    out = tmp_path_factory.mktemp("rep") / "planar2"
+    return out, build_report(urdf_cfg, out, quick=True)
+
+
+def _section(html: str, start: str, end: str) -> str:
+    """From ``start`` up to the next ``end`` after it."""
+    i = html.index(start)
+    return html[i:html.index(end, i + len(start))]
+
+
+def _rows(table_html: str) -> list[list[str]]:
+    """Cells of every body row of one table (tags stripped)."""
+    rows = re.findall(r"<tr>(.*?)</tr>", table_html, flags=re.S)
+    return [[re.sub(r"<[^>]+>", "", c).strip() for c in re.findall(r"<td>(.*?)</td>", r, flags=re.S)]
+            for r in rows if "<td>" in r]
+
+
+@pytest.mark.slow
+def test_urdf_report_structure(urdf_cfg, urdf_built, built) -> None:
+    out, result = urdf_built
+    facts = _urdf_facts(PLANAR2)
+    n = len(facts["joints"])
+    html = (out / "report.html").read_text()
+    data = json.loads((out / "report.json").read_text())
+    # the verdict is the API's, computed here for the same configuration
+    verdict = api_certify(urdf_cfg).verdict
+    assert verdict == "certified" and result.verdict == verdict and data["certificate"]["verdict"] == verdict
+    assert f"<b class='big'>{verdict}</b>" in html
+    # the robot is named: file, robot name, n joints, where it came from
+    header = _section(html, "<h1>", "<h2>")
+    assert f"<b class=\"robot-name\">{facts['name']}</b>" in header and "planar2.urdf" in header and f"({n} joints)" in header
+    assert "planar2.toml --protocol symmetric" in header  # how to get this report again
+    model = _section(html, "<h2>Derived model", "<h2>")
+    source = _section(model, '<p id="model-source">', "</p>")
+    assert str(PLANAR2) in source and facts["sha256"][:12] in source and f"{n} joints" in source
+    assert f"<b>base</b> → <b>{facts['joints'][-1][1]}</b>" in source
+    joints = _rows(_section(model, '<table id="urdf-joints">', "</table>"))
+    assert [(r[1], r[3]) for r in joints] == facts["joints"]
+    # sampled, not exact: the URDF model is a float graph
+    checks = _rows(_section(model, '<div id="model-checks">', "</div>"))
+    assert [r[0] for r in checks] == list(data["model"]["checks"]) and all(r[1] == "pass" for r in checks)
+    assert all(r[2].startswith("sampled") and "random" in r[2] for r in checks)
+    assert "at random states within the joint limits" in checks[0][2]
+    # control: the built-in arm's identities are exact, and it has no URDF table
+    paper = (built[0] / "report.html").read_text()
+    paper_checks = _rows(_section(_section(paper, "<h2>Derived model", "<h2>"), '<div id="model-checks">', "</div>"))
+    assert [r[2].split(":")[0] for r in paper_checks] == ["exact", "exact", "numeric"]
+    assert not any("random" in r[2] for r in paper_checks)
+    assert 'id="urdf-joints"' not in paper and "robot-name" not in paper
+    # matrices of size n, one certificate row per joint and mode, one metrics row per joint
+    assert len(data["model"]["M"]) == n and len(data["model"]["G"]) == n
+    parts = _rows(_section(_section(html, "<h2>Certificate", "<h3>"), "<table>", "</table>"))
+    assert len(parts) == len(data["certificate"]["parts"]) == 2 * n
+    assert [r[0] for r in parts] == [p["label"] for p in data["certificate"]["parts"]]
+    per_joint = _rows(_section(html, '<div id="joint-metrics">', "</div>"))
+    assert [r[0] for r in per_joint] == [f"joint {k + 1}: {name}" for k, (name, _) in enumerate(facts["joints"])]
+    # one panel per joint, labelled by the URDF joint names; the torque grid has a row per joint
+    panels = {f["name"]: f["panels"] for f in data["figures"]}
+    for name, unit in (("positions", "rad"), ("velocities", "rad/s")):
+        assert panels[name] == [f"joint {k + 1}: {j} ({unit})" for k, (j, _) in enumerate(facts["joints"])]
+        assert f'<figure id="fig-{name}" data-panels="{n}">' in html
+    assert len(panels["torques"]) == 2 * n
+
+
+def test_joint_panels_are_a_grid_beyond_three_joints() -> None:
+    # n = 6 (UR5): a 3 x 2 grid, every panel visible; n = 5: the sixth slot hidden, and the panel above
+    # it keeps its time tick labels (sharex hides them on every row but the last)
+    import matplotlib.pyplot as plt
+
+    def tick_labels_shown(ax) -> bool:
+        return bool(ax.xaxis.get_tick_params()["labelbottom"])
+
+    fig, grid = report_mod._joint_axes(6)
+    assert grid.shape == (3, 2) and all(ax.get_visible() for ax in grid.ravel())
+    assert not tick_labels_shown(grid[0, 0]) and tick_labels_shown(grid[-1, 1])
+    plt.close(fig)
+    fig, grid = report_mod._joint_axes(5)
+    assert grid.shape == (3, 2) and not grid[-1, -1].get_visible()
+    assert tick_labels_shown(grid[-2, -1]) and not tick_labels_shown(grid[-2, 0])
+    plt.close(fig)
+    fig, grid = report_mod._joint_axes(3)
+    assert grid.shape == (3, 1)  # up to 3 joints: one column, as the paper's figures
+    plt.close(fig)
+
+
+def _browser_page(path: Path, shot: Path):
+    """Open ``path`` in Debian's chromium; what the page reported, measured in the page."""
+    if CHROMIUM is None:
+        if os.environ.get("STABILITY_REQUIRE_BROWSER"):
+            pytest.fail("chromium is required (STABILITY_REQUIRE_BROWSER is set) but not installed")
+        pytest.skip("Debian's chromium is not installed (.ci/run installs it)")
+    from playwright.sync_api import sync_playwright
+
+    errors: list[str] = []
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(
+            executable_path=CHROMIUM,
+            args=["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
+                  "--disable-sync", "--no-first-run", "--disable-quic"],
+        )
+        page = browser.new_page(viewport={"width": 1200, "height": 900})
+        page.on("console", lambda msg: errors.append(msg.text) if msg.type == "error" else None)
+        page.on("pageerror", lambda exc: errors.append(str(exc)))
+        page.goto(path.resolve().as_uri())
+        page.wait_for_load_state("load")
+        seen = page.evaluate("""() => ({
+            images: Array.from(document.images).map(i => i.complete && i.naturalWidth > 0),
+            verdict: document.querySelector('.verdict b.big').textContent,
+            robot: document.querySelector('.robot-name') && document.querySelector('.robot-name').textContent,
+            source: document.querySelector('#model-source').innerText,
+            joints: Array.from(document.querySelectorAll('#urdf-joints tr')).slice(1)
+                         .map(r => Array.from(r.cells).map(c => c.innerText)),
+            checks: Array.from(document.querySelectorAll('#model-checks tr')).slice(1)
+                         .map(r => Array.from(r.cells).map(c => c.innerText)),
+            panels: Object.fromEntries(Array.from(document.querySelectorAll('figure'))
+                         .map(f => [f.id, Number(f.dataset.panels)])),
+            maths: Array.from(document.querySelectorAll('.math math')).map(m => ({
+                display: getComputedStyle(m).display,
+                height: m.getBoundingClientRect().height,
+                rows: m.querySelectorAll('mtr').length,
+                line: parseFloat(getComputedStyle(m).fontSize)})),
+            height: document.body.scrollHeight,
+        })""")
+        page.screenshot(path=str(shot), full_page=False)
+        browser.close()
+    return errors, seen
+
+
+@pytest.mark.slow
+def test_urdf_report_renders_in_a_real_browser(urdf_cfg, urdf_built, tmp_path) -> None:
+    out, result = urdf_built
+    facts = _urdf_facts(PLANAR2)
+    n = len(facts["joints"])
+    errors, seen = _browser_page(out / "report.html", tmp_path / "urdf.png")
+    assert errors == []
+    assert len(seen["images"]) == len(result.figures) and all(seen["images"])
+    # the verdict the page shows is the one computed here through the API
+    assert seen["verdict"] == api_certify(urdf_cfg).verdict
+    assert seen["robot"] == facts["name"]
+    assert "planar2.urdf" in seen["source"] and facts["sha256"][:12] in seen["source"]
+    assert [(r[1], r[3]) for r in seen["joints"]] == facts["joints"]
+    assert len(seen["checks"]) == 3
+    assert all(r[1] == "pass" and r[2].startswith("sampled") and "random" in r[2] for r in seen["checks"])
+    assert seen["panels"]["fig-positions"] == n and seen["panels"]["fig-velocities"] == n
+    # MathML laid out by the browser (MathML Core), not shown as plain text: M, C and G, the n x n
+    # matrices taller than one line of text
+    assert len(seen["maths"]) == 3 and all(m["display"].endswith("math") for m in seen["maths"])
+    for m in seen["maths"][:2]:
+        assert m["rows"] == n and m["height"] > 1.5 * m["line"]
+    assert seen["height"] > 2000
+    from PIL import Image
+
+    img = Image.open(tmp_path / "urdf.png").convert("RGB")
+    assert len(img.getcolors(maxcolors=1 << 20) or []) > 50
