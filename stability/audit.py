@@ -13,8 +13,11 @@ decides each claim by computation:
 
 A failing claim carries its residual (expanded, and for the §4 table also as the left-over matrix
 expression, e.g. :math:`4\varepsilon^\top N s`), a numeric counterexample (concrete matrices and the
-two numbers) and its repair at the source, checked the same way. No verdict is stored anywhere:
-every verdict is recomputed by :func:`run_audit`.
+two numbers) and its repair at the source, checked the same way. No verdict is typed anywhere:
+every verdict is computed by :func:`check_claim`. The claims take no input (no configuration
+enters them), so :func:`run_audit` keeps the checked claims in the on-disk cache keyed by the
+source hashes of :data:`CLAIM_SOURCES` (a code change recomputes them; ``STABILITY_CACHE=off``
+always does; the report notes a load); the LMI audit is solved on every run.
 
 §4 is a table of data (:data:`LK_CLAIMS`, rows :class:`Row`), evaluated in a namespace of generic
 explicit matrices. Each claim has a ``scope`` (``"paper"``: counted in the headline and the exit
@@ -2002,12 +2005,18 @@ def network_matrices(cfg: Any, protocol: str) -> tuple[np.ndarray, np.ndarray, n
     return A, B, np.kron(np.eye(p), np.diag(cfg.controller.lam))
 
 
+@functools.lru_cache(maxsize=256)
+def _exact(x: float) -> sp.Rational:
+    """The rational a float entry stands for (``nsimplify``; memoised: a network matrix has few distinct entries)."""
+    return sp.nsimplify(x, rational=True)
+
+
 def _necessary_condition(A: np.ndarray, B: np.ndarray, p: int, variant: str) -> NecessaryCondition:
     """Symbolic u'Xu + v'Yv with generic P, H, D for the common-mode v = 1 ⊗ e."""
     m = A.shape[0]
     n = m // p
-    As = sp.Matrix(m, m, lambda i, j: sp.nsimplify(A[i, j], rational=True))
-    Bs = sp.Matrix(m, m, lambda i, j: sp.nsimplify(B[i, j], rational=True))
+    As = sp.Matrix(m, m, lambda i, j: _exact(float(A[i, j])))
+    Bs = sp.Matrix(m, m, lambda i, j: _exact(float(B[i, j])))
     P, H, D = (_mat(name, m, m, symmetric=True) for name in ("P", "H", "D"))
     r1, r2, r3, r4, _ = rho
     c = r2**2 + r3**2 + r4**2
@@ -2048,8 +2057,16 @@ def _blocks(
     Pv: Any, Hv: Any, Dv: Any, Nv: Any, A: np.ndarray, B: np.ndarray, Lam: np.ndarray, k: dict[str, Any],
     variant: str,
 ) -> list[tuple[Any, int]]:
-    """Conditions as (matrix, sign): −1 means ≺ 0, +1 means ≻ 0, 0 means ⪰ 0 (NumPy; posed by the LMI engine)."""
-    bmat = np.block
+    """Conditions as (matrix, sign): −1 means ≺ 0, +1 means ≻ 0, 0 means ⪰ 0 (NumPy; posed by the LMI engine).
+
+    The decision matrices may be stacks ``(k, m, m)`` (the engine's batched pose): every product
+    broadcasts, no decision matrix is transposed, and the blocks are broadcast to a common stack.
+    """
+
+    def bmat(rows: list[list[Any]]) -> np.ndarray:
+        lead = np.broadcast_shapes(*(np.shape(b)[:-2] for row in rows for b in row))
+        return np.block([[np.broadcast_to(b, lead + np.shape(b)[-2:]) for b in row] for row in rows])
+
     eye = np.eye(A.shape[0])
     X = bmat([[Pv @ A + A.T @ Pv + Hv + k["c"] * eye, k["kappa"] * (Pv @ B)], [k["kappa"] * (B.T @ Pv), -Dv]])
     out = [(X, -1), (Hv - k["y_w"] * Dv, +1), (Pv, +1), (Hv, +1), (Nv, +1)]
@@ -2097,6 +2114,7 @@ def _paper_template(m: int, variant: str) -> Any:
         parameters=("A", "B", "Lam", *_SCALARS),
         build=build,
         homogeneous=False,
+        batched=True,
     )
 
 
@@ -2150,7 +2168,8 @@ def lmi_audit(
     eps = cfg.certify.epsilon
     p = cfg.network.adjacency_matrix.shape[0]
     out = []
-    solved: dict[tuple[bytes, bytes, bytes, str], tuple[tuple[GridPoint, ...], NecessaryCondition]] = {}
+    solved: dict[tuple[bytes, bytes, bytes, str], tuple[GridPoint, ...]] = {}
+    necessary: dict[tuple[bytes, bytes], NecessaryCondition] = {}
     for proto in protocols:
         A, B, Lam = network_matrices(cfg, proto)
         for variant in ("printed", "corrected"):
@@ -2158,8 +2177,12 @@ def lmi_audit(
             points = [(r1, r, r, r, r) for r1 in rho1_grid for r in rho_rest_grid]
             key = (A.tobytes(), B.tobytes(), Lam.tobytes(), variant)
             if key not in solved:  # 'paper' and 'compensated' share A, B: same problem, solved once
-                solved[key] = (_solve_grid(A, B, Lam, points, variant, eps), _necessary_condition(A, B, p, variant))
-            grid, nec = solved[key]
+                solved[key] = _solve_grid(A, B, Lam, points, variant, eps)
+            # the necessary condition reads lines 1 and 2, the same printed and corrected: once per (A, B)
+            nec_key = (A.tobytes(), B.tobytes())
+            if nec_key not in necessary:
+                necessary[nec_key] = _necessary_condition(A, B, p, variant)
+            grid, nec = solved[key], necessary[nec_key]
             out.append(
                 LMIAudit(
                     protocol=proto,
@@ -2519,6 +2542,69 @@ def _conclusion(lmi: Sequence[LMIAudit], protocol: str = "paper") -> ClaimResult
     )
 
 
+#: Modules whose source determines the claims and their verdicts: the on-disk cache of the claim
+#: phase is keyed by their source hashes (a test checks that building and checking every claim
+#: imports no other module of the package).
+CLAIM_SOURCES = (
+    "stability.audit",
+    "stability.closed_loop",
+    "stability.compiled_template",
+    "stability.exceptions",
+    "stability.lkf",
+    "stability.methods",
+    "stability.network",
+    "stability.validation",
+)
+
+
+@dataclass(frozen=True)
+class _ClaimPhase:
+    """Every claim checked (unclassified), the notes, the build time and the reciprocal determinants used."""
+
+    results: tuple[ClaimResult, ...]
+    notes: tuple[str, ...]
+    build_seconds: float
+    inverses: dict[sp.Symbol, sp.Expr]
+
+
+def _compute_claim_phase(seed: int) -> _ClaimPhase:
+    """Build every claim (with the engine cross-check when :mod:`stability.lkf` imports) and check each."""
+    t0 = time.perf_counter()
+    claims = build_claims()
+    notes: list[str] = []
+    try:
+        claims.append(engine_vdot_claim())
+    except ImportError as exc:  # the engine is optional for the claims
+        notes.append(f"stability.lkf not importable ({exc}); engine cross-check skipped")
+    build_seconds = time.perf_counter() - t0
+    results = tuple(check_claim(c, seed=seed) for c in claims)
+    return _ClaimPhase(results, tuple(notes), build_seconds, dict(_INVERSES))
+
+
+def _claim_phase(seed: int) -> tuple[_ClaimPhase, bool]:
+    """The claim phase, from the on-disk cache (:mod:`stability.cache`) when on; ``(phase, from_cache)``.
+
+    The claims and their verdicts are pure functions of the code (no configuration enters them), so
+    the key is the seed plus the source hashes of :data:`CLAIM_SOURCES` and the sympy and NumPy
+    versions. A loaded phase restores the reciprocal determinants (``_INVERSES``) its claims use, so
+    checking a loaded claim again (:func:`check_claim`) clears them as in the run that built it.
+    """
+    from stability import cache
+
+    if not cache.enabled():
+        return _compute_claim_phase(seed), False
+    built: list[bool] = []
+
+    def build() -> _ClaimPhase:
+        built.append(True)
+        return _compute_claim_phase(seed)
+
+    phase = cache.cached("audit-claims", {"seed": int(seed)}, build, sources=CLAIM_SOURCES,
+                         libraries=("sympy", "numpy"))
+    _INVERSES.update(phase.inverses)
+    return phase, not built
+
+
 def run_audit(cfg: Any = None, *, seed: int = 0, lmi: bool = True) -> AuditReport:
     """Build and check every claim, run the LMI audit and collect the report.
 
@@ -2534,20 +2620,19 @@ def run_audit(cfg: Any = None, *, seed: int = 0, lmi: bool = True) -> AuditRepor
     from stability.config import load_config
 
     cfg = load_config() if cfg is None else cfg
-    timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    claims = build_claims()
-    notes: list[str] = []
-    try:
-        claims.append(engine_vdot_claim())
-    except ImportError as exc:  # the engine is optional for the claims
-        notes.append(f"stability.lkf not importable ({exc}); engine cross-check skipped")
-    timings["build"] = time.perf_counter() - t0
-    results = []
-    for c in claims:
-        r = check_claim(c, seed=seed)
-        timings[c.id] = r.seconds
-        results.append(r)
+    phase, from_cache = _claim_phase(seed)
+    timings: dict[str, float] = {"build": phase.build_seconds}
+    timings.update({r.claim.id: r.seconds for r in phase.results})
+    timings["claims"] = time.perf_counter() - t0
+    results = list(phase.results)
+    notes = list(phase.notes)
+    if from_cache:
+        notes.append(
+            "claim verdicts: loaded from the on-disk cache, computed by this same code in an earlier run "
+            "(the key hashes the source of every module that builds or checks a claim); the per-claim seconds "
+            "are those of that run; STABILITY_CACHE=off recomputes them. The LMI audit is computed every run."
+        )
     lmi_results: list[LMIAudit] = []
     if lmi:
         t1 = time.perf_counter()

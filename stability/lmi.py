@@ -378,6 +378,14 @@ class ExplicitTemplate:
     homogeneous
         ``True`` when every condition is linear (no constant term): the trace normalisation of the
         module docstring applies; else the scale is fixed by the constants and the margin by ``t = ε``.
+    batched
+        ``True`` when ``build`` also accepts a stack of decision matrices (shape ``(k, rows, rows)``,
+        transposing them with ``swapaxes(-1, -2)``, never ``.T``) and returns the stack of conditions
+        (``(k, dim, dim)``). :meth:`pose` then evaluates ``build`` once, at the stack of the zero
+        matrices and every unit vector, instead of once per unit vector; the map is the same. It is
+        checked against a direct evaluation at one random decision vector (a template whose batched
+        and single evaluations differ is an error), and the re-check still evaluates ``build``
+        directly at the returned matrices.
     """
 
     name: str
@@ -385,6 +393,7 @@ class ExplicitTemplate:
     parameters: tuple[str, ...]
     build: Callable[[Mapping[str, np.ndarray], Mapping[str, Any]], list[tuple[str, str, Any]]]
     homogeneous: bool = True
+    batched: bool = False
 
     def _layout(self) -> list[tuple[str, int, bool, int, np.ndarray]]:
         return _explicit_layout(self.decision)
@@ -422,6 +431,8 @@ class ExplicitTemplate:
         return [(name, sense, np.asarray(x, dtype=float)) for name, sense, x in self.build(mats, vertex)]
 
     def pose(self, vertex: Mapping[str, Any]) -> list[PosedCondition]:
+        if self.batched:
+            return self._pose_batched(vertex)
         m = self.num_variables
         base = self.evaluate(vertex, self.unpack(np.zeros(m)))
         cols = [[] for _ in base]
@@ -435,6 +446,38 @@ class ExplicitTemplate:
             c = x0.flatten(order="F")
             out.append(PosedCondition(name, sense, x0.shape[0], np.stack(col, axis=1), c if np.any(c) else None))
         return out
+
+    def _pose_batched(self, vertex: Mapping[str, Any]) -> list[PosedCondition]:
+        """:meth:`pose` by one evaluation of ``build`` at the stack ``[0, e_1, …, e_m]``."""
+        m = self.num_variables
+        stack = np.vstack([np.zeros(m), np.eye(m)])
+        # the index matrices of symmetric decision matrices are symmetric: no symmetrisation needed
+        conditions = self.build({name: stack[:, idx] for name, _, _, _, idx in self._layout()}, vertex)
+        out = []
+        for name, sense, x in conditions:
+            x = np.asarray(x, dtype=float)
+            if x.ndim != 3 or x.shape[0] != m + 1 or x.shape[1] != x.shape[2]:
+                raise ConfigError(f"{self.name}: batched build of {name!r}: expected shape ({m + 1}, d, d), found {x.shape}")
+            base, dim = x[0], x.shape[1]
+            # column j is vec(X(e_j) − X(0)), column-major vec: vec(Y) = Yᵀ flattened row by row
+            G = np.swapaxes(x[1:] - base, 1, 2).reshape(m, dim * dim).T
+            c = base.flatten(order="F")
+            out.append(PosedCondition(name, sense, dim, G, c if np.any(c) else None))
+        self._check_posed(vertex, out)
+        return out
+
+    def _check_posed(self, vertex: Mapping[str, Any], posed: list[PosedCondition]) -> None:
+        """A batched pose reproduces the direct evaluation at one random decision vector."""
+        x = np.random.default_rng(0).standard_normal(self.num_variables)
+        direct = self.evaluate(vertex, self.unpack(x))
+        if len(direct) != len(posed):
+            raise ConfigError(f"{self.name}: batched build gives {len(posed)} conditions, direct {len(direct)}")
+        for p, (name, _, want) in zip(posed, direct, strict=True):
+            got = p.G @ x + (0.0 if p.c is None else p.c)
+            # 1e-9 relative: the same products in another order, of O(1) data and a standard normal x
+            if not np.allclose(got, want.flatten(order="F"), rtol=1e-9, atol=1e-9 * max(1.0, float(np.abs(want).max()))):
+                raise ConfigError(f"{self.name}: batched build of {name!r} differs from its direct evaluation "
+                                  "(transpose decision matrices with swapaxes(-1, -2), not .T)")
 
 
 def lk_template(method: str, order: int | None, size: int, *, affine: bool = False) -> LKTemplate:

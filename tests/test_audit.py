@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import json
+from pathlib import Path
 from xml.etree import ElementTree
 
 import numpy as np
@@ -377,3 +378,113 @@ def test_the_audits_independent_coupling_law_matches_the_one_definition(name: st
     for other in audit.PROTOCOL_NAMES:
         if other != name:
             assert (mine - xi(other)).applyfunc(sp.expand) != sp.zeros(2, 1), other
+
+
+# --------------------------------------------------------------------------- speed paths: same answers
+
+
+@pytest.mark.parametrize("protocol", ["paper", "symmetric"])
+@pytest.mark.parametrize("variant", ["printed", "corrected"])
+def test_batched_pose_is_the_column_by_column_map(protocol: str, variant: str) -> None:
+    from stability import lmi
+
+    A, B, Lam = audit.network_matrices(load_config(), protocol)
+    batched = audit._paper_template(A.shape[0], variant)
+    columns = dataclasses.replace(batched, batched=False)
+    assert batched.batched and isinstance(batched, lmi.ExplicitTemplate)
+    vertex = {"A": A, "B": B, "Lam": Lam, **audit._scalars((0.3, 0.7, 1.1, 1.3, 0.9), variant)}
+    got, want = batched.pose(vertex), columns.pose(vertex)
+    assert [(p.name, p.sense, p.dim) for p in got] == [(p.name, p.sense, p.dim) for p in want]
+    for g, w in zip(got, want, strict=True):
+        # the same products of the same numbers: the maps agree to the last bit
+        np.testing.assert_array_equal(g.G, w.G)
+        assert (g.c is None) == (w.c is None)
+        if g.c is not None:
+            np.testing.assert_array_equal(g.c, w.c)
+
+
+def test_a_build_that_mixes_the_stack_is_refused_control() -> None:
+    """Control: a ``build`` that reduces over the stack axis poses a different map in batch; pose says so."""
+    from stability import lmi
+    from stability.exceptions import ConfigError
+
+    def build(mats: dict, par: dict) -> list:  # a deliberately wrong template
+        P = mats["P"]
+        return [("P ≻ 0", lmi.POSITIVE, P + np.sum(P) * np.eye(2))]
+
+    ok = lmi.ExplicitTemplate("ok", (("P", 2, True),), (), lambda m, p: [("P ≻ 0", lmi.POSITIVE, m["P"])], batched=True)
+    assert len(ok.pose({})) == 1
+    wrong = lmi.ExplicitTemplate("wrong", (("P", 2, True),), (), build, batched=True)
+    with pytest.raises(ConfigError, match="differs from its direct evaluation"):
+        wrong.pose({})
+    assert len(dataclasses.replace(wrong, batched=False).pose({})) == 1  # column by column it is affine
+
+
+def test_necessary_condition_is_the_same_for_both_variants() -> None:
+    """lmi_audit computes it once per (A, B): it reads lines 1 and 2 only, the same printed and corrected."""
+    A, B, _ = audit.network_matrices(load_config(), "paper")
+    assert audit._necessary_condition(A, B, 3, "printed") == audit._necessary_condition(A, B, 3, "corrected")
+
+
+def _stub_phase(seed: int) -> audit._ClaimPhase:
+    w = sp.Symbol("1/det(Stub)", positive=True)
+    c = audit.Claim("stub", "(0)", "x = x", sp.Symbol("x") * w, sp.Symbol("x") * w)
+    return audit._ClaimPhase((audit.ClaimResult(c, "holds", "exact", seconds=0.5 + seed),), (), 0.25,
+                             {w: sp.Symbol("s") ** 2})
+
+
+def test_claim_phase_cache_hit_miss_and_off(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    calls: list[int] = []
+
+    def compute(seed: int) -> audit._ClaimPhase:
+        calls.append(seed)
+        return _stub_phase(seed)
+
+    monkeypatch.setenv("STABILITY_CACHE_DIR", str(tmp_path))
+    monkeypatch.delenv("STABILITY_CACHE", raising=False)
+    monkeypatch.setattr(audit, "_compute_claim_phase", compute)
+    first, hit1 = audit._claim_phase(0)
+    w = next(iter(first.inverses))
+    audit._INVERSES.pop(w, None)
+    second, hit2 = audit._claim_phase(0)
+    assert (hit1, hit2, calls) == (False, True, [0])  # computed once, then loaded
+    assert second.results[0].claim.id == "stub" and second.results[0].seconds == first.results[0].seconds
+    assert audit._INVERSES[w] == sp.Symbol("s") ** 2  # a loaded phase restores the determinants it uses
+    _, hit3 = audit._claim_phase(1)  # control: another key is a miss
+    assert not hit3 and calls == [0, 1]
+    monkeypatch.setenv("STABILITY_CACHE", "off")
+    _, hit4 = audit._claim_phase(0)  # off: computed although an entry exists
+    assert not hit4 and calls == [0, 1, 0]
+    audit._INVERSES.pop(w, None)
+
+
+@pytest.mark.slow
+def test_claim_sources_cover_every_module_the_claims_use() -> None:
+    """The cache key hashes CLAIM_SOURCES: building and checking the claims imports no other module of ours."""
+    import subprocess
+    import sys
+
+    code = (
+        "import importlib, sys; a = importlib.import_module('stability.audit'); a._compute_claim_phase(0); "
+        "print(' '.join(sorted(m for m in sys.modules if m.startswith('stability.'))))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout.split()
+    assert "stability.lkf" in out  # control: the engine cross-check was built (its module is imported)
+    assert set(out) <= set(audit.CLAIM_SOURCES), sorted(set(out) - set(audit.CLAIM_SOURCES))
+
+
+@pytest.mark.slow
+def test_cached_claim_phase_gives_the_same_report(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    def plain(r: audit.AuditReport) -> dict:
+        d = r.to_dict()
+        d.pop("timings")
+        d.pop("notes")
+        return d
+
+    monkeypatch.setenv("STABILITY_CACHE_DIR", str(tmp_path))
+    monkeypatch.delenv("STABILITY_CACHE", raising=False)
+    cold = audit.run_audit(lmi=False)
+    warm = audit.run_audit(lmi=False)
+    assert not any("on-disk cache" in n for n in cold.notes)
+    assert any("on-disk cache" in n for n in warm.notes)
+    assert plain(warm) == plain(cold) and warm.to_text() != cold.to_text()  # the note says where it came from
