@@ -268,10 +268,13 @@ class ManipulatorModel:
         if not self._numeric:
             from stability import cache as disk
 
-            # trigsimp of every entry takes seconds and depends only on the arm: cached on disk
+            # trigsimp of every entry takes seconds and depends only on the arm: cached on disk. The
+            # value is passed through pickle when built too: unpickling rebuilds sympy expressions with
+            # automatic evaluation (2*(q2 + q3) comes back as 2*q2 + 2*q3), so without the round trip
+            # a fresh display and a cached one would print differently.
             self._numeric.update(
-                disk.cached("model-display", {"robot": self.spec}, self._display, sources=("stability.model",),
-                            libraries=("sympy",))
+                disk.cached("model-display", {"robot": self.spec}, lambda: _round_trip(self._display()),
+                            sources=("stability.model",), libraries=("sympy",))
             )
         return self._numeric[name]
 
@@ -309,6 +312,13 @@ class ManipulatorModel:
             argmin=argmin,
             argmax=argmax,
         )
+
+
+def _round_trip(value: Any) -> Any:
+    """``value`` as the on-disk cache gives it back (pickled and loaded)."""
+    import pickle
+
+    return pickle.loads(pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL))
 
 
 def check_symmetry(M: sp.Matrix) -> bool:

@@ -351,3 +351,25 @@ def test_evaluate_refuses_bad_state(model) -> None:
 def test_unknown_geometry_refused() -> None:
     with pytest.raises(ConfigError, match=r"robot\.geometry"):
         derive_model(_spec("scara"))
+
+
+@pytest.mark.slow
+def test_display_built_and_loaded_from_the_disk_cache_print_the_same(tmp_path, monkeypatch) -> None:
+    monkeypatch.setenv("STABILITY_CACHE_DIR", str(tmp_path))
+    monkeypatch.delenv("STABILITY_CACHE", raising=False)
+    spec = load_config(None).robot
+    built = derive_model(spec)  # a private cache: built here, then stored
+    text_built = {k: str(built.display(k)) for k in "MCG"}
+    loaded = derive_model(spec)  # a new object: its display comes from the disk
+    text_loaded = {k: str(loaded.display(k)) for k in "MCG"}
+    assert text_built == text_loaded
+
+
+def test_the_cache_round_trip_is_what_changes_printed_sympy() -> None:
+    """Why the display is round-tripped when built (the control of the test above): unpickling re-evaluates."""
+    from stability.model import _round_trip
+
+    a, b = sp.symbols("a b")
+    fresh = sp.cos(sp.Mul(2, a + b, evaluate=False))  # as trigsimp leaves it
+    assert str(fresh) == "cos(2*(a + b))"
+    assert str(_round_trip(fresh)) == "cos(2*a + 2*b)"
