@@ -225,24 +225,43 @@ class MyshkisAdversary:
         h = self.h
         t_end = (k + 1) * h
         m_lo, m_hi = math.ceil((t_end - hi) / h - 1e-9), min(math.floor((t_end - lo) / h + 1e-9), k)
-        grid = np.asarray(y, dtype=float)
+        grid = y if type(y) is np.ndarray and y.dtype == np.float64 else np.asarray(y, dtype=float)
         last = grid.size - 1
-        # stored points in the window (indices below 0 read the constant history y[0])
-        window = grid[max(m_lo, 0) : m_hi + 1]
+        # The candidates, in order: the window's n_hist points before t = 0 (each reads the
+        # constant history y[0]), its stored points, the interval's two ends; the first best wins.
         n_hist = max(0, min(m_hi + 1, 0) - m_lo)
+        stored = grid[max(m_lo, 0) : m_hi + 1] if m_hi >= 0 else grid[:0]
+        # the history copies equal y[0], and when there are any the stored points start at y[0]:
+        # one copy stands for them all (index 0 of ``part`` is then candidate 0)
+        part = stored if stored.size or not n_hist else grid[:1]
         ends = []
         for d in (lo, hi):  # the interval's ends, linearly interpolated on the grid
             x = min(max((t_end - d) / h, 0.0), float(last))
             m = min(int(x), max(last - 1, 0))
             w = x - m
-            ends.append(grid[m] + w * (grid[min(m + 1, last)] - grid[m]))
-        values = np.concatenate([np.full(n_hist, grid[0]), window, ends])
-        pushing = values * (np.sign(y_now) * self.sign) < 0.0  # -c y(t - tau) has the sign of y(t)
-        score = np.abs(values)
-        if pushing.any():
-            score = np.where(pushing, score, -1.0)
-        best = int(np.argmax(score))
-        n_grid = values.size - 2
-        choice = t_end - (m_lo + best) * h if best < n_grid else (lo, hi)[best - n_grid]
+            g0, g1 = float(grid[m]), float(grid[min(m + 1, last)])
+            ends.append(g0 + w * (g1 - g0))
+        # -c y(t - tau) has the sign of y(t) (pushes y away from zero) when y(t - tau) * s < 0
+        s = self.sign if y_now > 0.0 else (-self.sign if y_now < 0.0 else 0.0)
+        best = None  # index into ``part``
+        if part.size and s != 0.0:  # the strongest push among the stored points: the extreme of y opposite to s
+            i = int(part.argmin() if s > 0.0 else part.argmax())
+            best = i if float(part[i]) * s < 0.0 else None
+        eligible = [e * s < 0.0 for e in ends]
+        if best is None and not any(eligible):  # nothing pushes: the largest |y| drives to zero fastest
+            eligible = [True, True]
+            if part.size:  # every stored y * s >= 0 here, so the largest |y| is an extreme of y
+                best = int(part.argmax() if s > 0.0 else part.argmin() if s < 0.0 else np.abs(part).argmax())
+        score = abs(float(part[best])) if best is not None else -1.0
+        end = None
+        for e_idx, e in enumerate(ends):  # an end wins only if strictly better (it comes last)
+            if eligible[e_idx] and abs(e) > score:
+                end, score = e_idx, abs(e)
+        if end is not None:
+            choice = (lo, hi)[end]
+        else:
+            assert best is not None  # part is empty only when nothing but the two ends is reachable
+            candidate = 0 if n_hist and best == 0 else n_hist + best
+            choice = t_end - (m_lo + candidate) * h
         start, self.tau = self.tau, choice
         return start, 0.5 * (start + choice), choice

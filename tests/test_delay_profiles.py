@@ -148,3 +148,19 @@ def test_adversary_respects_the_bounds_and_the_rate():
             prev = d2
     with pytest.raises(Exception, match="adversary"):
         MyshkisAdversary(0.0, 0.4, "any", 1e-3, gain_sign=0.0)
+
+
+def test_adversary_keeps_the_rate_while_the_window_is_history():
+    """tau_min = 0.3 s > 2h, rate 0.5, from tau = 0.4 s: for the first ~300 steps every reachable
+    delay reads the history t < 0. The first version then also offered the stored points at the
+    start of the array (a negative slice end) and, with larger values stored there, jumped by 3 ms
+    in one step at k = 200 (measured), six times the rate bound."""
+    y = np.linspace(0.5, 1.0, 1000)  # the stored values grow: a wrongly offered one would win
+    adv = MyshkisAdversary(0.3, 0.4, 0.5, 1e-3, gain_sign=1.0)
+    moved = 0
+    for k in range(700):
+        d0, _, d2 = adv.choose(k, y[: k + 1], y[k])
+        assert abs(d2 - d0) <= 0.5e-3 * (1 + 1e-9), k
+        assert 0.3 - 1e-12 <= d2 <= 0.4 + 1e-12
+        moved += d2 != d0
+    assert moved > 100  # once the window reaches t >= 0 it does move (towards the larger, fresher values)
