@@ -871,7 +871,8 @@ class _Schedule:
 
     Either tabulated (``table``, shape (B, steps + extra, 3), from a :class:`DelaySignal` per run)
     or fed back by one :class:`~stability.delay_profiles.MyshkisAdversary` per run from the mode
-    :math:`y = v^T q_{\cdot,j}` of the stored history (then every chunk is one step).
+    :math:`y = v^T q_{\cdot,j}` of the stored history (then every chunk is one step, driven by
+    :func:`_run_adversarial`; ``y`` holds the mode on the grid).
     ``record`` keeps :math:`\tau(t_k)` (the first stage of step k; the last stage at the end).
     """
 
@@ -898,15 +899,9 @@ class _Schedule:
 
     def stages(self, k0: int, L: int, hist: _History) -> tuple[np.ndarray, np.ndarray]:
         """Delays and their slopes at the stage times of steps ``k0..k0+L-1``: each (B, L, 3)."""
-        if self.table is not None:
-            out, slope = self.table[:, k0 : k0 + L], self.slopes[:, k0 : k0 + L]  # type: ignore[index]
-        else:
-            if L != 1:
-                raise ComputationError("adversarial delay: expected one step per chunk")
-            v, j = self.mode  # type: ignore[misc]
-            self.y[:, k0] = hist.q[:, k0, :, j] @ v  # type: ignore[index]
-            out = np.array([[adv.choose(k0, self.y[b, : k0 + 1], self.y[b, k0])] for b, adv in enumerate(self.adversaries)])  # type: ignore[index]
-            slope = np.broadcast_to(((out[:, :, 2] - out[:, :, 0]) / self.h)[:, :, None], out.shape)  # linear ramp
+        if self.table is None:  # fed back step by step: _run_adversarial drives it
+            raise ComputationError("adversarial delay: expected the one-step driver (_run_adversarial)")
+        out, slope = self.table[:, k0 : k0 + L], self.slopes[:, k0 : k0 + L]  # type: ignore[index]
         used = min(L, self.steps - k0)  # the surplus steps of a last, shorter stretch are discarded
         self.record[:, k0 : k0 + used] = out[:, :used, 0]
         self._last = (out[:, used - 1, 2], slope[:, used - 1, 2])
@@ -924,6 +919,32 @@ class _Schedule:
 
 
 _STAGES = np.array([0.0, 0.5, 1.0])
+
+
+def _grid_eval(
+    grid: _Buffered, hist: _History, plan: _Plan, factors: np.ndarray, k: int, td: np.ndarray | None, rd: np.ndarray | None
+) -> None:
+    """Plant acceleration, torque and sliding variable at grid point ``k`` (delayed times ``td``, or aligned)."""
+    B = factors.shape[0]
+    p, n, h = plan.p, plan.n, plan.h
+    gx, gt, gtd, grd, gq, gdq, gnf = grid.c_in
+    if td is None:  # constant delay: grid aligned
+        d = hist.delayed_start(k)  # (B, 2, p, n)
+        gtd[...] = k * h - plan.delay
+        grd[...] = 1.0
+    else:
+        d = hist.delayed_at(td[:, None, None], k)[:, 0, 0]
+        gtd[...] = td[:, None]
+        grd[...] = rd[:, None]
+    gx[...] = hist.state(k)
+    gt[...] = k * h
+    gq[...] = d[:, 0].reshape(B, -1)
+    gdq[...] = d[:, 1].reshape(B, -1)
+    gnf[...] = factors[:, k].reshape(B, -1)
+    ddq, tau, s = grid.evaluate()
+    hist.ddq[:, k] = ddq.reshape(B, p, n)
+    hist.tau[:, k] = tau.reshape(B, p, n)
+    hist.s[:, k] = s.reshape(B, p, n)
 
 
 def _run_casadi(
@@ -956,28 +977,11 @@ def _run_casadi(
     # stretch simply discards the surplus steps, which only read history that is already known.
     f_ext = np.concatenate([factors, np.ones((B, L_max, *factors.shape[2:]))], axis=1)
     call = comp.buffered(L_max, B, threads)
-    gx, gt, gtd, grd, gq, gdq, gnf = grid.c_in
     x_in, t_in, d_in, nf_in = call.c_in
     d_view = d_in.reshape(B, L_max, 6 * pn + 6)
 
     def grid_eval(k: int, td: np.ndarray | None, rd: np.ndarray | None = None) -> None:
-        if td is None:  # constant delay: grid aligned
-            d = hist.delayed_start(k)  # (B, 2, p, n)
-            gtd[...] = k * h - plan.delay
-            grd[...] = 1.0
-        else:
-            d = hist.delayed_at(td[:, None, None], k)[:, 0, 0]
-            gtd[...] = td[:, None]
-            grd[...] = rd[:, None]
-        gx[...] = hist.state(k)
-        gt[...] = k * h
-        gq[...] = d[:, 0].reshape(B, -1)
-        gdq[...] = d[:, 1].reshape(B, -1)
-        gnf[...] = factors[:, k].reshape(B, -1)
-        ddq, tau, s = grid.evaluate()
-        hist.ddq[:, k] = ddq.reshape(B, p, n)
-        hist.tau[:, k] = tau.reshape(B, p, n)
-        hist.s[:, k] = s.reshape(B, p, n)
+        _grid_eval(grid, hist, plan, factors, k, td, rd)
 
     k0 = 0
     while k0 < steps:
@@ -1024,6 +1028,137 @@ def _run_casadi(
         last, last_slope = schedule.final(hist)
         grid_eval(steps, steps * h - last, 1.0 - last_slope)
     return hist, time.perf_counter() - start
+
+
+def _run_adversarial(
+    plan: _Plan,
+    comp: _Compiled,
+    steps: int,
+    q0: np.ndarray,
+    v0: np.ndarray,
+    factors: np.ndarray,
+    threads: int,
+    progress: Callable[[float], None] | None,
+    schedule: _Schedule,
+) -> tuple[_History, float]:
+    r"""Integrate under the adversary: one step per call, its delays chosen from the history just stored.
+
+    The numbers of :func:`_run_casadi`'s loop run one step per chunk (tests/test_adversarial.py
+    keeps that path as the reference and checks the two agree), without its per-chunk
+    generality, which at one step per chunk cost more than the RK4 step itself: the delayed times
+    :math:`t - 	au` of the three stages are scalars per run, so the Hermite weights of
+    :meth:`_History.delayed_at` are computed on floats (the same operations in the same order)
+    and applied to the six stored rows they need; the inputs are written into the bound buffers
+    in place, the start state is the previous call's output, and no grid evaluation runs (every
+    delay is at least one step, so a step never reads :math:`\ddot q` at its own start).
+    """
+    B = factors.shape[0]
+    p, n, h = plan.p, plan.n, plan.h
+    pn = p * n
+    hist = _History(plan, steps, q0, v0, factors)
+    # q, dq, ddq of grid point m side by side (rows 3m, 3m + 1, 3m + 2), so that one ``take``
+    # fetches every stored row the three stages interpolate; hist.q, .dq, .ddq are views of it
+    qva = np.zeros((B, steps + 1, 3, p, n))
+    qva[:, 0, 0], qva[:, 0, 1] = hist.q[:, 0], hist.dq[:, 0]
+    hist.q, hist.dq, hist.ddq = qva[:, :, 0], qva[:, :, 1], qva[:, :, 2]
+    rows_of = qva.reshape(B, -1, p, n)
+    start = time.perf_counter()
+    call = comp.buffered(1, B, threads)
+    x_in, t_in, d_in, nf_in = call.c_in
+    d_view = d_in.reshape(B, 6 * pn + 6)
+    # measured (q, dq) at the three stage times, as (B, stage, q|dq, p, n) views of the input
+    held = d_view[:, : 6 * pn].reshape(B, 2, 3, p, n).transpose(0, 2, 1, 3, 4)
+    delay_in = d_view[:, 6 * pn :]  # td at the stages, then rd = 1 - slope
+    q, dq, ddq, f = hist.q, hist.dq, hist.ddq, hist.f
+    past_value = np.stack([hist.q0, np.zeros_like(hist.q0)])  # t < 0: q(0), dq = 0, noise-free
+    c0, c1, c2 = (float(c) for c in _STAGES * h)  # t_k + c: the stage times as the step computes them
+    v, j = schedule.mode  # type: ignore[misc]
+    y, record, advs = schedule.y, schedule.record, schedule.adversaries
+    assert y is not None
+    last = np.zeros(B)
+    last_slope = np.zeros(B)
+    x_in[...] = hist.state(0)
+    nf_in[...] = factors[:, 0].reshape(B, -1)  # unit factors without noise: set once
+    for k in range(steps):
+        t_k = k * h
+        t_known = k * h  # the newest stored grid time
+        m_top = float(max(k - 1, 0))
+        y[:, k] = q[:, k, :, j] @ v
+        for b, adv in enumerate(advs):
+            d0, d1, d2 = adv.choose(k, y[b, : k + 1], y[b, k])
+            record[b, k] = d0
+            slope = (d2 - d0) / h  # linear ramp over the step
+            last[b], last_slope[b] = d2, slope
+            # _History.delayed_at at the three stage times, on floats: the same operations
+            td0, td1, td2 = t_k + c0 - d0, t_k + c1 - d1, t_k + c2 - d2
+            m0, w0, past0 = _hermite(td0, t_known, m_top, h)
+            m1, w1, past1 = _hermite(td1, t_known, m_top, h)
+            m2, w2, past2 = _hermite(td2, t_known, m_top, h)
+            delay_in[b] = (td0, td1, td2, 1.0 - slope, 1.0 - slope, 1.0 - slope)
+            # rows of the terms: (q, dq) and (dq, ddq) at m, then at m + 1, for each stage
+            r0, r1, r2 = 3 * m0, 3 * m1, 3 * m2
+            take = [r0, r0 + 1, r1, r1 + 1, r2, r2 + 1, r0 + 1, r0 + 2, r1 + 1, r1 + 2, r2 + 1, r2 + 2,
+                    r0 + 3, r0 + 4, r1 + 3, r1 + 4, r2 + 3, r2 + 4, r0 + 4, r0 + 5, r1 + 4, r1 + 5, r2 + 4, r2 + 5]  # fmt: skip
+            terms = rows_of[b].take(take, axis=0).reshape(4, 3, 2, p, n)
+            terms *= np.array((w0, w1, w2)).T.reshape(4, 3, 1, 1, 1)  # h00, h10, h01, h11 of each stage
+            out = held[b]
+            np.add(terms[0], terms[1], out=out)
+            out += terms[2]
+            out += terms[3]
+            if plan.noisy:  # the factor drawn for the delayed step, on q and dq
+                out *= f[b].take((m0, m1, m2), axis=0).transpose(0, 2, 1, 3)
+            if past0 or past1 or past2:
+                out[[past0, past1, past2]] = past_value
+        t_in[...] = t_k
+        if plan.noisy:
+            nf_in[...] = factors[:, k].reshape(B, -1)
+        X, TAU, S, DDQ = call.evaluate()
+        x_in[...] = X  # the next step starts where this one ended
+        X4 = X.reshape(B, p, 4, n)
+        q[:, k + 1], dq[:, k + 1], hist.z[:, k + 1], hist.sigma[:, k + 1] = X4[:, :, 0], X4[:, :, 1], X4[:, :, 2], X4[:, :, 3]
+        hist.tau[:, k] = TAU.reshape(B, p, n)
+        hist.s[:, k] = S.reshape(B, p, n)
+        ddq[:, k] = DDQ.reshape(B, p, n)
+        if not np.isfinite(q[:, k + 1]).all():
+            raise ComputationError(f"simulation diverged (non-finite state) between t = {k * h:g} s and {(k + 1) * h:g} s")
+        if progress is not None:
+            progress((k + 1) / steps)
+    schedule._last = (last, last_slope)
+    last, last_slope = schedule.final(hist)
+    _grid_eval(comp.buffered_grid(B, threads), hist, plan, factors, steps, steps * h - last, 1.0 - last_slope)
+    return hist, time.perf_counter() - start
+
+
+def _hermite(td: float, t_known: float, m_top: float, h: float) -> tuple[int, tuple[float, float, float, float], bool]:
+    """:meth:`_History.delayed_at`'s step and weights for one delayed time, on floats (the same operations).
+
+    Returns the grid step m, the cubic Hermite weights (h00, h10, h01, h11) on
+    :math:`[t_m, t_{m+1}]`, and whether ``td`` reads the history :math:`t < 0`.
+    """
+    x = min(td, t_known) / h
+    m = int(min(max(float(math.floor(x)), 0.0), m_top))
+    th = min(max(x - m, 0.0), 1.0)
+    th2 = th * th
+    h01 = th2 * (3.0 - 2.0 * th)
+    u = 1.0 - th
+    return m, (1.0 - h01, th * (u * u) * h, h01, th2 * (th - 1.0) * h), x < 0.0
+
+
+def _integrate(
+    plan: _Plan,
+    comp: _Compiled,
+    steps: int,
+    q0: np.ndarray,
+    v0: np.ndarray,
+    factors: np.ndarray,
+    threads: int,
+    progress: Callable[[float], None] | None,
+    schedule: _Schedule | None,
+) -> tuple[_History, float]:
+    """The CasADi driver for the schedule: the adversary's one-step loop, else chunk by chunk."""
+    if schedule is not None and schedule.adversaries:
+        return _run_adversarial(plan, comp, steps, q0, v0, factors, threads, progress, schedule)
+    return _run_casadi(plan, comp, steps, q0, v0, factors, threads, progress, schedule)
 
 
 # --------------------------------------------------------------------------------------------
@@ -1438,7 +1573,7 @@ def simulate(
     hit = _compile.cache_info().hits
     comp = _select_backend(plan, backend)
     compile_time = 0.0 if _compile.cache_info().hits > hit else time.perf_counter() - t0
-    hist, wall = _run_casadi(plan, comp, steps, q0, v0, factors, 1, progress, schedule)
+    hist, wall = _integrate(plan, comp, steps, q0, v0, factors, 1, progress, schedule)
     return _results(cfg, plan, hist, steps, d, [int(sd)], comp.backend, wall, compile_time, schedule)[0]
 
 
@@ -1476,7 +1611,7 @@ def simulate_batch(
     hit = _compile.cache_info().hits
     comp = _select_backend(plan, backend)
     compile_time = 0.0 if _compile.cache_info().hits > hit else time.perf_counter() - t0
-    hist, wall = _run_casadi(plan, comp, steps, q0, v0, factors, nthreads, progress, schedule)
+    hist, wall = _integrate(plan, comp, steps, q0, v0, factors, nthreads, progress, schedule)
     return _results(cfg, plan, hist, steps, d, seed_list, comp.backend, wall, compile_time, schedule)
 
 
