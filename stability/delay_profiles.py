@@ -257,10 +257,9 @@ class MyshkisAdversary:
         for e_idx, e in enumerate(ends):  # an end wins only if strictly better (it comes last)
             if eligible[e_idx] and abs(e) > score:
                 end, score = e_idx, abs(e)
-        if end is not None:
-            choice = (lo, hi)[end]
+        if end is not None or best is None:  # (no stored candidate and no end better than -1: NaN ends, take lo)
+            choice = (lo, hi)[end or 0]
         else:
-            assert best is not None  # part is empty only when nothing but the two ends is reachable
             candidate = 0 if n_hist and best == 0 else n_hist + best
             choice = t_end - (m_lo + candidate) * h
         start, self.tau = self.tau, choice
