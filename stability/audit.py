@@ -1952,6 +1952,13 @@ class LMIAudit:
     grid: tuple[GridPoint, ...]
     necessary: NecessaryCondition
     seconds: float
+    #: Coordinates of each block the grid was solved on (:func:`_network_blocks`); one block: the whole.
+    blocks: tuple[tuple[int, ...], ...] = ()
+
+    @property
+    def split(self) -> bool:
+        """True when the grid was solved per block (more than one block)."""
+        return len(self.blocks) > 1
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -1959,6 +1966,7 @@ class LMIAudit:
             "variant": self.variant,
             "conditions": list(self.conditions),
             "feasible": self.feasible,
+            "blocks": [list(b) for b in self.blocks],
             "grid": [
                 {"rho": list(g.rho), "status": g.status, "numpy_recheck": g.recheck, "worst_margin": g.worst_margin}
                 for g in self.grid
@@ -2140,6 +2148,88 @@ def _solve_grid(
     return tuple(out)
 
 
+def _network_blocks(*mats: np.ndarray) -> tuple[tuple[int, ...], ...]:
+    r"""Coordinates of the connected components of the graph of :math:`|A| + |B| + |\Lambda|`.
+
+    Exact zero pattern: an entry links two coordinates iff it is not exactly 0 (either direction),
+    so after the permutation listing the blocks in turn every matrix is block diagonal, and no
+    finer partition makes all of them so.
+    """
+    from scipy.sparse.csgraph import connected_components
+
+    linked = np.any([m != 0 for m in mats], axis=0)
+    count, label = connected_components(linked | linked.T, directed=False)
+    return tuple(tuple(int(i) for i in np.flatnonzero(label == k)) for k in range(count))
+
+
+def _solve_grid_split(
+    A: np.ndarray, B: np.ndarray, Lam: np.ndarray, points: Sequence[Sequence[float]], variant: str, eps: float,
+    blocks: tuple[tuple[int, ...], ...],
+) -> tuple[GridPoint, ...]:
+    r""":func:`_solve_grid` per block of :func:`_network_blocks` (identical blocks solved once), the
+    whole network's verdict per point the conjunction, re-checked on the whole network.
+
+    Exact: every condition of :func:`_blocks` is a sum of terms :math:`M^\top X M'` with
+    :math:`M, M' \in \{I, A, B, \Lambda\}` block diagonal, :math:`X` a decision matrix or
+    :math:`I`, times the shared scalars of the point. Its principal sub-matrix on a block's
+    coordinates is that block's condition with the principal sub-matrices of P, H, D, N, and by
+    Cauchy interlacing its margin is at least the whole's (feasible whole ⇒ feasible blocks); with
+    block-diagonal P, H, D, N every condition is block diagonal up to a permutation and its margin
+    is the least of the blocks' (feasible blocks ⇒ feasible whole). The engine poses the template
+    at ``t = ε`` (it has constant terms), a per-condition margin that couples no blocks. A point
+    counts only after the NumPy re-check of the whole network's conditions at the assembled
+    block-diagonal matrices.
+    """
+    from stability import lmi
+
+    m = A.shape[0]
+    distinct: dict[tuple[bytes, ...], tuple[GridPoint, ...]] = {}
+    per_block = []
+    for idx in blocks:
+        sub = tuple(X[np.ix_(idx, idx)] for X in (A, B, Lam))
+        key = tuple(X.tobytes() for X in sub)  # square blocks: the byte length fixes the size
+        if key not in distinct:
+            distinct[key] = _solve_grid(*sub, points, variant, eps)
+        per_block.append(distinct[key])
+    template = _paper_template(m, variant)
+    need = eps * lmi.RECHECK_FRACTION
+    out = []
+    for i, rhos in enumerate(points):
+        parts = [grid[i] for grid in per_block]
+        failed = [k for k, g in enumerate(parts) if not g.recheck]
+        status = "; ".join(sorted({parts[k].status for k in failed} or {g.status for g in parts}))
+        if failed:
+            k = failed[0]
+            g = parts[k]
+            r = replace(g.result, reason=f"joint block {k} (coordinates {list(blocks[k])}) not certified: "
+                                         f"{g.result.reason}")
+            margins = [g.worst_margin for g in parts if g.worst_margin is not None]
+            out.append(GridPoint(tuple(float(x) for x in rhos), status, False, min(margins, default=None), r))
+            continue
+        mats = {}
+        for name in ("P", "H", "D", "N"):
+            M = np.zeros((m, m))
+            for idx, g in zip(blocks, parts, strict=True):
+                M[np.ix_(idx, idx)] = g.result.matrices[name]
+            mats[name] = M
+        vertex = {"A": A, "B": B, "Lam": Lam, **_scalars(rhos, variant)}
+        margins = lmi.margins_at(template, vertex, mats, eps)
+        ok = all(v >= need for v in margins.values())
+        r = replace(
+            parts[0].result,
+            verdict=lmi.CERTIFIED if ok else lmi.INCONCLUSIVE,
+            reason=(f"solved per joint block ({len(blocks)} blocks, {len(distinct)} distinct), each certified; "
+                    f"NumPy re-check of the whole network's conditions at the block-diagonal P, H, D, N: "
+                    + ", ".join(f"{k}: {v:.3e}" for k, v in margins.items())
+                    + (f" (margin >= {need:.3e})" if ok else f" fails (required {need:.3e})")),
+            status=status, matrices=mats, min_eigenvalues=margins, vertex_margins=(margins,),
+            solve_time=sum(g.result.solve_time for g in parts),
+            attempts=tuple(f"block {k}: {a}" for k, g in enumerate(parts) for a in g.result.attempts),
+        )
+        out.append(GridPoint(tuple(float(x) for x in rhos), status, ok, min(margins.values()), r))
+    return tuple(out)
+
+
 def _solve_point(
     A: np.ndarray, B: np.ndarray, Lam: np.ndarray, rhos: Sequence[float], variant: str, eps: float
 ) -> GridPoint:
@@ -2153,6 +2243,7 @@ def lmi_audit(
     protocols: Sequence[str] = PROTOCOL_NAMES,
     rho1_grid: Sequence[float] = (0.1, 0.3, 1.0, 3.0, 10.0),
     rho_rest_grid: Sequence[float] = (0.1, 1.0),
+    split: bool = True,
 ) -> list[LMIAudit]:
     r"""The paper's LMI conditions, printed and corrected, for each protocol.
 
@@ -2160,7 +2251,12 @@ def lmi_audit(
     ``rho_rest_grid``; strict inequalities as :math:`X \preceq -\epsilon I`
     (``cfg.certify.epsilon``). A point counts as feasible only after a NumPy eigenvalue
     re-check of every condition. Whatever the solver says, the common-mode necessary condition
-    (:class:`NecessaryCondition`) is computed too.
+    (:class:`NecessaryCondition`) is computed too, on the whole network.
+
+    With ``split`` (default) the grid is solved per block of the exact zero pattern of A, B, Λ
+    (:func:`_network_blocks`: for diagonal gains one block per joint) and the whole network's
+    verdict per point is the conjunction, re-checked on the whole network
+    (:func:`_solve_grid_split`, which says why this is exact); ``split=False`` solves the whole.
     """
     from stability.config import load_config
 
@@ -2176,8 +2272,12 @@ def lmi_audit(
             t0 = time.perf_counter()
             points = [(r1, r, r, r, r) for r1 in rho1_grid for r in rho_rest_grid]
             key = (A.tobytes(), B.tobytes(), Lam.tobytes(), variant)
+            blocks = _network_blocks(A, B, Lam) if split else (tuple(range(A.shape[0])),)
             if key not in solved:  # 'paper' and 'compensated' share A, B: same problem, solved once
-                solved[key] = _solve_grid(A, B, Lam, points, variant, eps)
+                if len(blocks) > 1:
+                    solved[key] = _solve_grid_split(A, B, Lam, points, variant, eps, blocks)
+                else:
+                    solved[key] = _solve_grid(A, B, Lam, points, variant, eps)
             # the necessary condition reads lines 1 and 2, the same printed and corrected: once per (A, B)
             nec_key = (A.tobytes(), B.tobytes())
             if nec_key not in necessary:
@@ -2192,6 +2292,7 @@ def lmi_audit(
                     grid=grid,
                     necessary=nec,
                     seconds=time.perf_counter() - t0,
+                    blocks=blocks,
                 )
             )
     return out
@@ -2451,6 +2552,16 @@ class AuditReport:
                     f"{m.protocol:<12} {m.variant:<10} {'feasible' if m.feasible else 'infeasible':<11}"
                     f" u'Xu + v'Yv = {_readable(nec.expression)} for v = 1 ⊗ e"
                     + ("  → cannot hold" if nec.fails else ""), 2)
+            split = [m for m in self.lmi if m.split]
+            if split:
+                sizes = sorted({len(b) for m in split for b in m.blocks})
+                lines += wrap(
+                    f"Solved per joint block ({', '.join(sorted({m.protocol for m in split}))}: "
+                    f"{max(len(m.blocks) for m in split)} blocks of size {'/'.join(map(str, sizes))}): A, B, Λ are "
+                    "block diagonal after a permutation and every condition is a sum of congruences M'XM of "
+                    "them with shared ρ, so the whole network's conditions hold with margin ε iff every "
+                    "block's do (principal sub-matrices one way, block-diagonal P, H, D, N the other); a "
+                    "feasible point is re-checked on the whole network with the assembled matrices.", 2)
         lines += [""] + [n for n in self.notes]
         return "\n".join(lines)
 

@@ -211,6 +211,67 @@ def test_lmi_solver_path_can_certify() -> None:
     assert not nec.fails  # A + B is non-singular: no common-mode obstruction
 
 
+
+def _interleaved(blocks: list[np.ndarray]) -> np.ndarray:
+    """Block diagonal of equal-size ``blocks`` in the robot-major order of the network (block k on k, k+n, …)."""
+    n, p = len(blocks), blocks[0].shape[0]
+    out = np.zeros((n * p, n * p))
+    for k, b in enumerate(blocks):
+        idx = np.arange(p) * n + k
+        out[np.ix_(idx, idx)] = b
+    return out
+
+
+def test_network_blocks_are_the_joints_and_coupling_merges_them() -> None:
+    A, B, Lam = audit.network_matrices(load_config(), "paper")
+    assert audit._network_blocks(A, B, Lam) == ((0, 3, 6), (1, 4, 7), (2, 5, 8))
+    # control: one off-diagonal entry between joints 0 and 1 (any matrix, either side) merges their blocks
+    for k in range(3):
+        coupled = [A.copy(), B.copy(), Lam.copy()]
+        coupled[k][3, 1] = 1e-3
+        assert audit._network_blocks(*coupled) == ((0, 1, 3, 4, 6, 7), (2, 5, 8))
+    ur5 = audit._network_blocks(*audit.network_matrices(load_config("examples/ur5.toml"), "paper"))
+    assert len(ur5) == 6 and all(len(b) == 3 for b in ur5)  # 6 joints, 3 robots
+
+
+def test_lmi_split_equals_whole_network_on_a_certifiable_system() -> None:
+    """Per block and whole: the same verdict per point; the assembled matrices pass the whole re-check."""
+    rng = np.random.default_rng(0)
+    good = [-3.0 * np.eye(2) + 0.1 * rng.standard_normal((2, 2)) for _ in range(2)]
+    A, B, Lam = _interleaved(good), 0.2 * np.eye(4), 2.0 * np.eye(4)
+    blocks = audit._network_blocks(A, B, Lam)
+    assert blocks == ((0, 2), (1, 3))
+    points = [(1.0, 0.3, 0.3, 0.3, 0.3), (0.1, 1.0, 1.0, 1.0, 1.0)]
+    split = audit._solve_grid_split(A, B, Lam, points, "corrected", 1e-6, blocks)
+    whole = audit._solve_grid(A, B, Lam, points, "corrected", 1e-6)
+    assert [g.recheck for g in split] == [g.recheck for g in whole]
+    assert split[0].recheck
+    P = split[0].result.matrices["P"]
+    assert P[0, 1] == 0.0 and P[0, 2] != 0.0  # block diagonal in the joint-major order
+    assert split[0].worst_margin >= 1e-6 * (1 - 1e-3)
+    # control: one unstable block makes the point infeasible, per block and whole
+    bad = [good[0], np.eye(2)]
+    A2 = _interleaved(bad)
+    split2 = audit._solve_grid_split(A2, B, Lam, points[:1], "corrected", 1e-6, blocks)
+    whole2 = audit._solve_grid(A2, B, Lam, points[:1], "corrected", 1e-6)
+    assert not split2[0].recheck and not whole2[0].recheck
+    assert "joint block 1" in split2[0].result.reason
+
+
+@pytest.mark.slow
+def test_lmi_split_matches_whole_network_on_the_paper(report: audit.AuditReport) -> None:
+    """The paper's 3-joint network: per joint block and whole, the same verdict at every grid point."""
+    kw = {"protocols": ("paper", "symmetric"), "rho1_grid": (0.3, 1.0, 3.0), "rho_rest_grid": (0.1, 1.0)}
+    split = audit.lmi_audit(load_config(), **kw)
+    whole = audit.lmi_audit(load_config(), split=False, **kw)
+    for s, w in zip(split, whole, strict=True):
+        assert len(s.blocks) == 3 and len(w.blocks) == 1
+        assert [g.recheck for g in s.grid] == [g.recheck for g in w.grid]
+        assert s.feasible == w.feasible and s.necessary == w.necessary
+    text = dataclasses.replace(report, lmi=tuple(split)).to_text()
+    assert "Solved per joint block" in text
+    assert "Solved per joint block" not in dataclasses.replace(report, lmi=tuple(whole)).to_text()
+
 @pytest.mark.slow
 def test_report_json_text_and_html(report: audit.AuditReport) -> None:
     d = json.loads(report.to_json())
