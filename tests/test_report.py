@@ -150,33 +150,18 @@ def test_rewrites_its_own_report_without_force(built, tmp_path) -> None:
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 
+_PAGE_BASICS = """() => ({
+    images: Array.from(document.images).map(i => i.complete && i.naturalWidth > 0),
+    height: document.body.scrollHeight,
+})"""
+
+
 @pytest.mark.slow
 def test_report_renders_in_a_real_browser(built, tmp_path) -> None:
-    if CHROMIUM is None:
-        # CI sets STABILITY_REQUIRE_BROWSER after installing chromium: there a missing browser is a failure.
-        if os.environ.get("STABILITY_REQUIRE_BROWSER"):
-            pytest.fail("chromium is required (STABILITY_REQUIRE_BROWSER is set) but not installed")
-        pytest.skip("Debian's chromium is not installed (.ci/run installs it)")
-    from playwright.sync_api import sync_playwright
-
     out, result = built
-    errors: list[str] = []
-    with sync_playwright() as pw:
-        browser = pw.chromium.launch(
-            executable_path=CHROMIUM,
-            args=["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
-                  "--disable-sync", "--no-first-run", "--disable-quic"],
-        )
-        page = browser.new_page(viewport={"width": 1200, "height": 900})
-        page.on("console", lambda msg: errors.append(msg.text) if msg.type == "error" else None)
-        page.on("pageerror", lambda exc: errors.append(str(exc)))
-        page.goto((out / "report.html").resolve().as_uri())
-        page.wait_for_load_state("load")
-        loaded = page.evaluate("Array.from(document.images).map(i => i.complete && i.naturalWidth > 0)")
-        height = page.evaluate("document.body.scrollHeight")
-        shot = tmp_path / "report.png"
-        page.screenshot(path=str(shot), full_page=False)
-        browser.close()
+    shot = tmp_path / "report.png"
+    errors, seen = _browser_page(out / "report.html", shot, _PAGE_BASICS)
+    loaded, height = seen["images"], seen["height"]
     assert errors == []
     assert len(loaded) == len(result.figures) and all(loaded)
     assert height > 2000  # the whole report laid out, not an empty page
@@ -375,9 +360,30 @@ def test_joint_panels_are_a_grid_beyond_three_joints() -> None:
     plt.close(fig)
 
 
-def _browser_page(path: Path, shot: Path):
-    """Open ``path`` in Debian's chromium; what the page reported, measured in the page."""
+_URDF_PAGE = """() => ({
+            images: Array.from(document.images).map(i => i.complete && i.naturalWidth > 0),
+            verdict: document.querySelector('.verdict b.big').textContent,
+            robot: document.querySelector('.robot-name') && document.querySelector('.robot-name').textContent,
+            source: document.querySelector('#model-source').innerText,
+            joints: Array.from(document.querySelectorAll('#urdf-joints tr')).slice(1)
+                         .map(r => Array.from(r.cells).map(c => c.innerText)),
+            checks: Array.from(document.querySelectorAll('#model-checks tr')).slice(1)
+                         .map(r => Array.from(r.cells).map(c => c.innerText)),
+            panels: Object.fromEntries(Array.from(document.querySelectorAll('figure'))
+                         .map(f => [f.id, Number(f.dataset.panels)])),
+            maths: Array.from(document.querySelectorAll('.math math')).map(m => ({
+                display: getComputedStyle(m).display,
+                height: m.getBoundingClientRect().height,
+                rows: m.querySelectorAll('mtr').length,
+                line: parseFloat(getComputedStyle(m).fontSize)})),
+            height: document.body.scrollHeight,
+        })"""
+
+
+def _browser_page(path: Path, shot: Path, script: str):
+    """Open ``path`` in Debian's chromium: its console errors and what ``script`` measured in the page."""
     if CHROMIUM is None:
+        # CI sets STABILITY_REQUIRE_BROWSER after installing chromium: there a missing browser is a failure.
         if os.environ.get("STABILITY_REQUIRE_BROWSER"):
             pytest.fail("chromium is required (STABILITY_REQUIRE_BROWSER is set) but not installed")
         pytest.skip("Debian's chromium is not installed (.ci/run installs it)")
@@ -395,24 +401,7 @@ def _browser_page(path: Path, shot: Path):
         page.on("pageerror", lambda exc: errors.append(str(exc)))
         page.goto(path.resolve().as_uri())
         page.wait_for_load_state("load")
-        seen = page.evaluate("""() => ({
-            images: Array.from(document.images).map(i => i.complete && i.naturalWidth > 0),
-            verdict: document.querySelector('.verdict b.big').textContent,
-            robot: document.querySelector('.robot-name') && document.querySelector('.robot-name').textContent,
-            source: document.querySelector('#model-source').innerText,
-            joints: Array.from(document.querySelectorAll('#urdf-joints tr')).slice(1)
-                         .map(r => Array.from(r.cells).map(c => c.innerText)),
-            checks: Array.from(document.querySelectorAll('#model-checks tr')).slice(1)
-                         .map(r => Array.from(r.cells).map(c => c.innerText)),
-            panels: Object.fromEntries(Array.from(document.querySelectorAll('figure'))
-                         .map(f => [f.id, Number(f.dataset.panels)])),
-            maths: Array.from(document.querySelectorAll('.math math')).map(m => ({
-                display: getComputedStyle(m).display,
-                height: m.getBoundingClientRect().height,
-                rows: m.querySelectorAll('mtr').length,
-                line: parseFloat(getComputedStyle(m).fontSize)})),
-            height: document.body.scrollHeight,
-        })""")
+        seen = page.evaluate(script)
         page.screenshot(path=str(shot), full_page=False)
         browser.close()
     return errors, seen
@@ -423,7 +412,7 @@ def test_urdf_report_renders_in_a_real_browser(urdf_cfg, urdf_built, tmp_path) -
     out, result = urdf_built
     facts = _urdf_facts(PLANAR2)
     n = len(facts["joints"])
-    errors, seen = _browser_page(out / "report.html", tmp_path / "urdf.png")
+    errors, seen = _browser_page(out / "report.html", tmp_path / "urdf.png", _URDF_PAGE)
     assert errors == []
     assert len(seen["images"]) == len(result.figures) and all(seen["images"])
     # the verdict the page shows is the one computed here through the API
