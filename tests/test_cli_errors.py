@@ -234,5 +234,15 @@ def test_cli_choices_are_the_library_definitions() -> None:
     assert choices[("certify", "route")] == ROUTES and "polytope" in ROUTES
     assert choices[("certify", "method")] == METHODS
     assert choices[("certify", "protocol")] == choices[("simulate", "protocol")] == PROTOCOLS
+    assert choices[("report", "protocol")] == PROTOCOLS  # stability report --protocol (issue 14)
     assert choices[("simulate", "controller")] == CONTROLLERS
     assert choices[("simulate", "backend")] == BACKENDS
+
+
+def test_report_with_an_unknown_protocol_is_one_line_and_exit_2(tmp_path, capsys) -> None:
+    from stability.cli import main as cli_main
+
+    code = cli_main(["report", "--protocol", "bogus", "-o", str(tmp_path / "r")])
+    err = capsys.readouterr().err
+    assert code == 2 and "--protocol" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "r").exists()
