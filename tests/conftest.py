@@ -2,5 +2,21 @@
 
 import os
 
+import pytest
+
 # Before NumPy is imported: single-threaded BLAS (see stability/__init__.py for why).
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+# The suite runs on every core (pytest-xdist, ``-n logical --dist loadgroup`` in pyproject.toml).
+# xdist hands tests out one by one, so a module-scoped fixture is built again on each worker that
+# runs a test of its module. These modules build expensive module fixtures (a whole HTML report:
+# ~30 s each; the audit's claim phase: ~7 s): all their tests go to one worker, the fixture is
+# built once. Every other test is scheduled freely.
+_ONE_WORKER_MODULES = ("test_report", "test_audit")
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        name = item.module.__name__.rpartition(".")[2] if item.module is not None else ""
+        if name in _ONE_WORKER_MODULES:
+            item.add_marker(pytest.mark.xdist_group(name))

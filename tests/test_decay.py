@@ -15,8 +15,11 @@ A_BEST = 1.0 / (math.e * TAU)  # ż = -a z(t-τ): a τ = 1/e gives the double ro
 
 def test_exact_referee_is_the_lambert_w_optimum():
     best = decay.exact_decay([[0.0]], [[-A_BEST]], TAU)
-    # double root of s + a e^{-sτ} at -1/τ: the collocation-plus-Newton roots agree to ~1e-12 here
-    np.testing.assert_allclose(best, 1.0 / TAU, rtol=1e-9)
+    # double root of s + a e^{-sτ} at -1/τ. A double root is conditioned like sqrt(eps): near it
+    # f(s) ≈ f''/2 (s - s*)² with f'' = τ, and f is evaluated to ~eps |s|, so no double-precision
+    # method places it closer than sqrt(2 eps |s| / τ) ≈ 3e-8 (2e-8 relative). 1e-12 was seen on one
+    # machine, 3.9e-9 relative on another (numpy 2.4.6, scipy 1.17.1): the bound is what is checked.
+    np.testing.assert_allclose(best, 1.0 / TAU, rtol=1e-7)
     # the optimum: any other gain decays slower
     for a in (0.5 * A_BEST, 0.9 * A_BEST, 1.1 * A_BEST, 2.0 * A_BEST):
         assert decay.exact_decay([[0.0]], [[-a]], TAU) < best - 1e-6
