@@ -152,7 +152,7 @@ def _energy_model(spec):
     centre-of-mass Jacobians, C its Christoffel matrix, G = dU/dq (CasADi Functions)."""
     import casadi as ca
 
-    from stability.urdf import _SNAP, _axis_rotation, _scaled, parse_urdf
+    from stability.urdf import _SNAP, _scaled, parse_urdf
 
     chain = _scaled(parse_urdf(spec.urdf, spec.base, spec.tip), spec.masses)
     n = chain.n
@@ -170,7 +170,8 @@ def _energy_model(spec):
         if joint.kind == "prismatic":
             o = o + z * q[k]
         else:
-            R = R @ _axis_rotation(a, q[k])
+            kx = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])  # Rodrigues, as then
+            R = R @ (ca.SX(np.eye(3)) + ca.sin(q[k]) * ca.SX(kx) + (1 - ca.cos(q[k])) * ca.SX(kx @ kx))
         axes.append(z)
         origins.append(o)
         c = o + R @ ca.SX(np.array(joint.body.com))
@@ -237,7 +238,7 @@ def network_simulation(config: Path | None, duration: float, before: bool, cache
     sim._compile.cache_clear()
     sim._run_casadi = timed
     if before:
-        sim._robot_dynamics, sim.JIT_FLAGS = _christoffel_dynamics, ("-O2", *saved[1][1:])
+        sim._robot_dynamics, sim.JIT_FLAGS = _christoffel_dynamics, ("-O2", "-ffp-contract=off", "-fno-fast-math")
     try:
         cfg = load_config(config)
         run = sim.simulate(cfg, protocol="symmetric", duration=duration, backend="jit")

@@ -42,31 +42,36 @@ def spd_solve(M: ca.SX, b: ca.SX) -> ca.SX:
     No pivoting (M ≻ 0 needs none) and no square roots; only the lower triangle of ``M`` is read;
     one division per pivot (its reciprocal multiplies the rest). For a 6×6 matrix this is about a
     third of the operations of CasADi's generic symbolic ``solve`` (a QR factorisation).
+
+    CasADi rewrites ``x * (1/d)`` as ``x / d``, which made every entry of L and every step of the
+    back substitution a division (21 for a 6×6 instead of 6); it leaves ``x * (-1/d)`` alone. So
+    the factor is kept negated, ``Ln = -L`` and ``r = -1/d``, exactly (rounding is symmetric):
+    the signs cancel in every product of two entries of ``Ln``, and ``-(y r) = y (1/d)``.
     """
     n = M.shape[0]
-    L = [[None] * n for _ in range(n)]
-    D, inv = [], []
+    Ln = [[None] * n for _ in range(n)]
+    D, r = [], []
     for j in range(n):
         d = M[j, j]
         for k in range(j):
-            d = d - L[j][k] * L[j][k] * D[k]
+            d = d - Ln[j][k] * Ln[j][k] * D[k]
         D.append(d)
-        inv.append(1.0 / d)
+        r.append(-1.0 / d)
         for i in range(j + 1, n):
             s = M[i, j]
             for k in range(j):
-                s = s - L[i][k] * L[j][k] * D[k]
-            L[i][j] = s * inv[j]
+                s = s - Ln[i][k] * Ln[j][k] * D[k]
+            Ln[i][j] = s * r[j]
     y = []
     for i in range(n):
         s = b[i]
         for k in range(i):
-            s = s - L[i][k] * y[k]
+            s = s + Ln[i][k] * y[k]
         y.append(s)
     x = [None] * n
     for i in reversed(range(n)):
-        s = y[i] * inv[i]
+        s = -(y[i] * r[i])
         for k in range(i + 1, n):
-            s = s - L[k][i] * x[k]
+            s = s + Ln[k][i] * x[k]
         x[i] = s
     return ca.vertcat(*x)

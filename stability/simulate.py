@@ -52,7 +52,8 @@ Numerics
   the grid torque shows no chattering at all. ``tanh`` switching is smooth and is not held (RK4
   keeps order 4).
 * Backends: ``jit`` (each chunk, the ``mapaccum`` of the RK4 step, generated as C and compiled
-  with the system C compiler, ``-O1 -ffp-contract=off -fno-fast-math``: no ``-march=native``, no FMA
+  with the system C compiler, ``-O1 -fno-semantic-interposition -ffp-contract=off -fno-fast-math``:
+  no ``-march=native``, no FMA
   contraction, so results are bit for bit those of the virtual machine; tested; ``-O1`` because
   ``-O2``/``-O3`` compile the UR5 network 1.4–2× longer and run it no faster, docs/urdf.md; one
   robot's controller and plant are one Function called by every robot and stage, so the C holds
@@ -123,7 +124,10 @@ __all__ = [
 KINDS = ("sosmc", "smc", "passive")  # passive: zero torque (plant checks)
 RK4_BOUND = 2.5
 _FREE_CHUNK = 250  # steps per chunk when tau = 0 (no delay to bound the chunk)
-JIT_FLAGS = ("-O1", "-ffp-contract=off", "-fno-fast-math")
+# -fno-semantic-interposition: CasADi's helpers (casadi_sq, casadi_copy, ...) are global functions
+# in a -fPIC library, so without it every x*x of the model was a call through the PLT; with it gcc
+# inlines them (the same operations, so the same bits). docs/urdf.md has the measurements.
+JIT_FLAGS = ("-O1", "-fno-semantic-interposition", "-ffp-contract=off", "-fno-fast-math")
 
 
 # --------------------------------------------------------------------------------------------
@@ -759,6 +763,12 @@ def _desired(plan: _Plan, t: np.ndarray) -> np.ndarray:
     return amp * np.sin(om * t[:, None])
 
 
+def _midpoint(y0: Any, y1: Any, d0: Any, d1: Any, h: float) -> Any:
+    r"""The cubic Hermite interpolant of :math:`y` on :math:`[t_m, t_m + h]` at its midpoint, from
+    the end values ``y0, y1`` and slopes ``d0, d1``: :math:`(y_0 + y_1)/2 + h (d_0 - d_1)/8`."""
+    return 0.5 * (y0 + y1) + (h / 8.0) * (d0 - d1)
+
+
 class _History:
     """Grid arrays of a batch of B runs, shaped (B, steps+1, p, n), plus noise factors."""
 
@@ -780,24 +790,29 @@ class _History:
         self.q0 = q0
         self.f = factors  # (B, steps+1, p, 2, n)
 
-    def delayed(self, k0: int, L: int) -> np.ndarray:
-        """Measured delayed inputs of steps ``k0..k0+L-1``: shape (B, L, 6, p, n)."""
+    def delayed(self, k0: int, L: int, out: np.ndarray | None = None) -> np.ndarray:
+        """Measured delayed inputs of steps ``k0..k0+L-1``: shape (B, L, 6, p, n), written into ``out``
+        when given (a view of the chunk's input buffer: no intermediate stack)."""
         N, h = self.plan.N, self.plan.h
         B = self.f.shape[0]
+        if out is None:
+            out = np.empty((B, L, 6, self.plan.p, self.plan.n))
         if N == 0:  # no delay: the integrator reads its own current state, these are unused
-            return np.zeros((B, L, 6, self.plan.p, self.plan.n))
+            out[...] = 0.0
+            return out
         if k0 >= N:  # every delayed step is stored: contiguous slices, the same numbers
             m0 = k0 - N
             qs, qe = self.q[:, m0 : m0 + L], self.q[:, m0 + 1 : m0 + L + 1]
             vs, ve = self.dq[:, m0 : m0 + L], self.dq[:, m0 + 1 : m0 + L + 1]
             as_, ae = self.ddq[:, m0 : m0 + L], self.ddq[:, m0 + 1 : m0 + L + 1]
-            qm = 0.5 * (qs + qe) + (h / 8.0) * (vs - ve)
-            vm = 0.5 * (vs + ve) + (h / 8.0) * (as_ - ae)
-            if not self.plan.noisy:  # unit factors: x * 1.0 is x
-                return np.stack([qs, qm, qe, vs, vm, ve], axis=2)
-            fm = self.f[:, m0 : m0 + L]
-            fq, fv = fm[:, :, :, 0, :], fm[:, :, :, 1, :]
-            return np.stack([qs * fq, qm * fq, qe * fq, vs * fv, vm * fv, ve * fv], axis=2)
+            out[:, :, 0], out[:, :, 2], out[:, :, 3], out[:, :, 5] = qs, qe, vs, ve
+            out[:, :, 1] = _midpoint(qs, qe, vs, ve, h)
+            out[:, :, 4] = _midpoint(vs, ve, as_, ae, h)
+            if self.plan.noisy:  # else unit factors: x * 1.0 is x
+                fm = self.f[:, m0 : m0 + L]
+                out[:, :, :3] *= fm[:, :, None, :, 0, :]
+                out[:, :, 3:] *= fm[:, :, None, :, 1, :]
+            return out
         m = np.arange(k0 - N, k0 - N + L)
         valid = (m >= 0)[None, :, None, None]
         mc = np.clip(m, 0, None)
@@ -807,20 +822,22 @@ class _History:
         ve = np.where(valid, self.dq[:, mc + 1], 0.0)
         as_ = np.where(valid, self.ddq[:, mc], 0.0)
         ae = np.where(valid, self.ddq[:, mc + 1], 0.0)
-        qm = 0.5 * (qs + qe) + (h / 8.0) * (vs - ve)
-        vm = 0.5 * (vs + ve) + (h / 8.0) * (as_ - ae)
+        qm = _midpoint(qs, qe, vs, ve, h)
+        vm = _midpoint(vs, ve, as_, ae, h)
         fm = self.f[:, mc]  # (B, L, p, 2, n)
         fq = np.where(valid, fm[:, :, :, 0, :], 1.0)
         fv = np.where(valid, fm[:, :, :, 1, :], 1.0)
-        return np.stack([qs * fq, qm * fq, qe * fq, vs * fv, vm * fv, ve * fv], axis=2)
+        out[...] = np.stack([qs * fq, qm * fq, qe * fq, vs * fv, vm * fv, ve * fv], axis=2)
+        return out
 
-    def delayed_start(self, k: int) -> np.ndarray:
-        """Measured delayed (q, dq) at the start of step ``k``: shape (B, 2, p, n)."""
+    def delayed_start(self, k: int, q_out: np.ndarray, dq_out: np.ndarray) -> None:
+        """Measured delayed (q, dq) at the start of step ``k`` written into ``q_out, dq_out``, each (B, p, n)."""
         m = k - self.plan.N
-        B = self.f.shape[0]
         if m < 0:
-            return np.stack([np.broadcast_to(self.q0, (B, *self.q0.shape)), np.zeros((B, *self.q0.shape))], axis=1)
-        return np.stack([self.q[:, m] * self.f[:, m, :, 0, :], self.dq[:, m] * self.f[:, m, :, 1, :]], axis=1)
+            q_out[...], dq_out[...] = self.q0, 0.0
+        else:
+            np.multiply(self.q[:, m], self.f[:, m, :, 0, :], out=q_out)
+            np.multiply(self.dq[:, m], self.f[:, m, :, 1, :], out=dq_out)
 
     def delayed_at(self, td: np.ndarray, known: int) -> np.ndarray:
         r"""Measured values at the delayed times ``td`` (shape (B, L, S)): shape (B, L, S, 2, p, n).
@@ -861,9 +878,14 @@ class _History:
         return np.arange(B).reshape(B, *([1] * (ndim - 1)))
 
     def state(self, k: int) -> np.ndarray:
-        """State vectors (robot-major: q, dq, z, sigma) of every run at grid ``k``: (B, 12p)."""
+        """State vectors (robot-major: q, dq, z, sigma) of every run at grid ``k``: (B, 4pn)."""
         st = np.stack([self.q[:, k], self.dq[:, k], self.z[:, k], self.sigma[:, k]], axis=2)  # (B, p, 4, n)
         return st.reshape(st.shape[0], -1)
+
+    def state_into(self, k: int, out: np.ndarray) -> None:
+        """:meth:`state` written into ``out`` (shape (B, 4pn), e.g. an input buffer) without a stack."""
+        st = out.reshape(out.shape[0], self.plan.p, 4, self.plan.n)
+        st[:, :, 0], st[:, :, 1], st[:, :, 2], st[:, :, 3] = self.q[:, k], self.dq[:, k], self.z[:, k], self.sigma[:, k]
 
 
 class _Schedule:
@@ -929,17 +951,17 @@ def _grid_eval(
     p, n, h = plan.p, plan.n, plan.h
     gx, gt, gtd, grd, gq, gdq, gnf = grid.c_in
     if td is None:  # constant delay: grid aligned
-        d = hist.delayed_start(k)  # (B, 2, p, n)
+        hist.delayed_start(k, gq.reshape(B, p, n), gdq.reshape(B, p, n))
         gtd[...] = k * h - plan.delay
         grd[...] = 1.0
     else:
         d = hist.delayed_at(td[:, None, None], k)[:, 0, 0]
         gtd[...] = td[:, None]
         grd[...] = rd[:, None]
-    gx[...] = hist.state(k)
+        gq[...] = d[:, 0].reshape(B, -1)
+        gdq[...] = d[:, 1].reshape(B, -1)
+    hist.state_into(k, gx)
     gt[...] = k * h
-    gq[...] = d[:, 0].reshape(B, -1)
-    gdq[...] = d[:, 1].reshape(B, -1)
     gnf[...] = factors[:, k].reshape(B, -1)
     ddq, tau, s = grid.evaluate()
     hist.ddq[:, k] = ddq.reshape(B, p, n)
@@ -975,10 +997,19 @@ def _run_casadi(
     grid = comp.buffered_grid(B, threads)
     # Every chunk runs the full length L_max (one compiled function per plan); a last, shorter
     # stretch simply discards the surplus steps, which only read history that is already known.
-    f_ext = np.concatenate([factors, np.ones((B, L_max, *factors.shape[2:]))], axis=1)
+    f_ext = np.concatenate([factors, np.ones((B, L_max, *factors.shape[2:]))], axis=1) if plan.noisy else None
     call = comp.buffered(L_max, B, threads)
     x_in, t_in, d_in, nf_in = call.c_in
     d_view = d_in.reshape(B, L_max, 6 * pn + 6)
+    d_values = d_view[:, :, : 6 * pn].reshape(B, L_max, 6, p, n)  # a view: delayed() writes into the buffer
+    if not np.shares_memory(d_values, d_in):
+        raise ComputationError("internal: the delayed-input view of the chunk buffer is a copy")
+    t_view = t_in.reshape(B, L_max)
+    # t_k, t_k + h/2, t_k + h as the step computes them, for every step of every chunk at once
+    t_all = np.arange(steps + L_max) * h
+    t_stage_all = t_all[:, None] + _STAGES * h
+    if not plan.noisy:  # the step ignores the factors (all ones): fill them once
+        nf_in[...] = 1.0
 
     def grid_eval(k: int, td: np.ndarray | None, rd: np.ndarray | None = None) -> None:
         _grid_eval(grid, hist, plan, factors, k, td, rd)
@@ -986,13 +1017,13 @@ def _run_casadi(
     k0 = 0
     while k0 < steps:
         L = min(L_max, steps - k0)
-        t_steps = np.arange(k0, k0 + L_max) * h
-        t_stage = t_steps[:, None] + _STAGES * h  # (L_max, 3): t_k, t_k + h/2, t_k + h as the step computes them
+        t_steps = t_all[k0 : k0 + L_max]
+        t_stage = t_stage_all[k0 : k0 + L_max]  # (L_max, 3)
         if schedule is None:
-            td = np.broadcast_to(t_stage - plan.delay, (B, L_max, 3))
-            rd = np.ones((B, L_max, 3))
             grid_eval(k0, None)
-            d_view[:, :, : 6 * pn] = hist.delayed(k0, L_max).reshape(B, L_max, -1)
+            hist.delayed(k0, L_max, out=d_values)
+            d_view[:, :, 6 * pn : 6 * pn + 3] = t_stage - plan.delay
+            d_view[:, :, 6 * pn + 3 :] = 1.0
         else:
             delays, slopes = schedule.stages(k0, L_max, hist)
             td, rd = t_stage - delays, 1.0 - slopes
@@ -1000,11 +1031,12 @@ def _run_casadi(
                 grid_eval(k0, td[:, 0, 0], rd[:, 0, 0])
             vals = hist.delayed_at(td, k0)  # (B, L, 3, 2, p, n) -> (B, L, [q x3, dq x3], p, n)
             d_view[:, :, : 6 * pn] = vals.transpose(0, 1, 3, 2, 4, 5).reshape(B, L_max, -1)
-        d_view[:, :, 6 * pn : 6 * pn + 3] = td
-        d_view[:, :, 6 * pn + 3 :] = rd
-        x_in[...] = hist.state(k0)
-        t_in[...] = np.tile(t_steps, B)[:, None]
-        nf_in[...] = f_ext[:, k0 : k0 + L_max].reshape(B * L_max, -1)
+            d_view[:, :, 6 * pn : 6 * pn + 3] = td
+            d_view[:, :, 6 * pn + 3 :] = rd
+        hist.state_into(k0, x_in)
+        t_view[...] = t_steps
+        if plan.noisy:
+            nf_in[...] = f_ext[:, k0 : k0 + L_max].reshape(B * L_max, -1)  # type: ignore[index]
         X, TAU, S, DDQ = call.evaluate()
         X = X.reshape(B, L_max, p, 4, n)[:, :L]
         sl = slice(k0 + 1, k0 + L + 1)
@@ -1257,8 +1289,8 @@ def _run_numpy(
         elif c == 1.0:
             yq, yv = Q[m + 1], V[m + 1]
         else:
-            yq = 0.5 * (Q[m] + Q[m + 1]) + (h / 8.0) * (V[m] - V[m + 1])
-            yv = 0.5 * (V[m] + V[m + 1]) + (h / 8.0) * (A[m] - A[m + 1])
+            yq = _midpoint(Q[m], Q[m + 1], V[m], V[m + 1], h)
+            yv = _midpoint(V[m], V[m + 1], A[m], A[m + 1], h)
         return yq * f[m, :, 0], yv * f[m, :, 1]
 
     def rhs(x: np.ndarray, t: float, dq_del: np.ndarray, dv_del: np.ndarray, nf: np.ndarray, held=None):

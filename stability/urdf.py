@@ -393,8 +393,23 @@ class UrdfSymbolic:
 
 
 def _axis_rotation(axis: np.ndarray, q: ca.SX) -> ca.SX:
-    """Rodrigues' formula about the unit vector ``axis``."""
+    """Rodrigues' formula about the unit vector ``axis``: ``I + sin(q) K + (1 - cos(q)) K²``.
+
+    About a coordinate axis ``±e_i`` (every joint of the UR5) the same matrix entry by entry,
+    ``e_i e_iᵀ + cos(q) (I - e_i e_iᵀ) + sin(q) K``: ``cos(q)`` where the general formula computes
+    ``1 - (1 - cos(q))`` (two operations, and a rounding), exact zeros and ones elsewhere.
+    """
     k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    if np.count_nonzero(axis) == 1:
+        i = int(np.flatnonzero(axis)[0])
+        c, s = ca.cos(q), ca.sin(q)
+        R = ca.SX.zeros(3, 3)
+        for r in range(3):
+            R[r, r] = 1.0 if r == i else c
+            for col in range(3):
+                if k[r, col] != 0:
+                    R[r, col] = s if k[r, col] > 0 else -s
+        return R
     return ca.SX(np.eye(3)) + ca.sin(q) * ca.SX(k) + (1 - ca.cos(q)) * ca.SX(k @ k)
 
 
@@ -422,6 +437,15 @@ def _links(chain: Chain, q: ca.SX) -> list[_Link]:
             R, p = ca.SX(Ro) @ _axis_rotation(a, q[k]), ca.SX(to)
         out.append(_Link(R, p, a, joint.kind == "prismatic", joint.body))
     return out
+
+
+def _snapped_inertia(body: Body) -> np.ndarray:
+    """The body's inertia with entries below ``1e-14`` of its largest set to zero: the rounding
+    residue of rotating a diagonal tensor by ``pi/2`` in the URDF (``1e-20`` for the UR5's
+    shoulder), which would cost operations and change nothing within the Pinocchio cross-check."""
+    inertia = np.array(body.inertia, dtype=float)
+    inertia[np.abs(inertia) < _SNAP * np.abs(inertia).max()] = 0.0
+    return inertia
 
 
 def _rnea(links: list[_Link], dq: ca.SX, ddq: ca.SX, gravity: float) -> ca.SX:
@@ -452,7 +476,7 @@ def _rnea(links: list[_Link], dq: ca.SX, ddq: ca.SX, gravity: float) -> ca.SX:
             dw = R.T @ dw + a * ddq[k] + ca.cross(w_in, a * dq[k])
             acc = R.T @ lin
         c = ca.SX(np.array(link.body.com))
-        inertia = ca.SX(np.array(link.body.inertia))
+        inertia = ca.SX(_snapped_inertia(link.body))
         F = link.body.mass * (acc + ca.cross(dw, c) + ca.cross(w, ca.cross(w, c)))
         N = inertia @ dw + ca.cross(w, inertia @ w)
         terms.append((F, N, c))
