@@ -898,6 +898,11 @@ def h_max_table(
             best = math.inf
             for a, b in delayed:
                 upper = exact if rate_v != ANY or not math.isfinite(my) else min(exact, my)
+                if upper <= tau_min:
+                    # some constant delay in [τ_min, τ_min] is already not stable (e.g. the paper's zero
+                    # root at every τ): it is an admissible τ(t), so no certificate exists; nothing to search
+                    best = 0.0
+                    break
                 s = max_time_varying_tau(a, b, tau_min=tau_min, rate=rate_v, order=order, rcc=rcc, epsilon=epsilon,
                                          tol=tol, upper=upper if math.isfinite(upper) else None)
                 best = min(best, s.tau_max)

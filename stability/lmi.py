@@ -1224,6 +1224,8 @@ def _search(run: Any, method: str, tau0: float, cap: float | None, top: float | 
     warm = ""
     lo: float | None = None
     hi: float | None = None
+    if top is not None and not top > 0:
+        top = None  # no warm upper end (a bound of 0 or less leaves nothing to search below it)
     if top is not None:
         if probe(top).certified and cap is not None and top >= cap:
             return _Outcome(top, 1, (probes[top],), f"certified up to tau_hi at the warm upper end {top:.6g}", ())

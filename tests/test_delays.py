@@ -11,6 +11,7 @@ import itertools
 import json
 import math
 from dataclasses import replace
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -231,6 +232,30 @@ def test_cli_margin_sampled_json(capsys):
     assert out["exact_period"] == pytest.approx(1.7294, abs=1e-4)
     assert 1.6 <= out["certified_period"] < out["exact_period"]
     assert math.isfinite(out["certified_period"]) and out["method"]
+
+
+def test_cli_margin_rate_on_the_paper_loop_is_zero_without_a_search(capsys, monkeypatch):
+    """The paper's loop has a characteristic root at 0 for every τ > 0: its constant-delay margin is 0.
+
+    Constant delays are admissible τ(t), so no time-varying certificate exists and none is searched
+    (this used to crash: a warm upper end of 0 left the τ search nothing to step down from).
+    """
+    calls = []
+
+    def stub(*_args, **kw):
+        calls.append(kw)
+        return SimpleNamespace(tau_max=0.25)
+
+    monkeypatch.setattr(delays, "max_time_varying_tau", stub)
+    code = main(["margin", "--rate", "0.5", "--rate", "any", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0 and out["constant_exact"] == 0.0 and calls == []
+    assert [r["tau_max"] for r in out["time_varying"]] == [0.0] * len(out["time_varying"]) != []
+    # control: the symmetric loop has a positive margin, so the search does run there
+    code = main(["margin", "--protocol", "symmetric", "--rate", "any", "--max-order", "0", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0 and out["constant_exact"] > 0 and calls
+    assert [r["tau_max"] for r in out["time_varying"]] == [0.25]
 
 
 # --------------------------------------------------------------------------- cascades and shared blocks
