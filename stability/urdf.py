@@ -8,11 +8,13 @@ loops and trees with more than one moving chain are refused with a one-line :cla
 
 The model: recursive Newton–Euler (RNEA) in body frames, built in CasADi's SX graph with floats
 (so the property checks run at random states, not exactly): the inverse dynamics
-:math:`M\\ddot q + C\\dot q + G`, the bias :math:`C\\dot q + G`, :math:`G`, and :math:`M` as the
-coefficients of RNEA in :math:`\\ddot q` (the same matrix as the Hessian in :math:`\\dot q` of the
-kinetic energy :math:`\\tfrac12\\sum_k m_k v_{c,k}^\\top v_{c,k} + \\omega_k^\\top I_k \\omega_k`);
+:math:`M\\ddot q + C\\dot q + G`, the bias :math:`C\\dot q + G`, :math:`G`; :math:`M` by the
+composite-rigid-body algorithm (the coefficients of RNEA in :math:`\\ddot q`, and the same matrix
+as the Hessian in :math:`\\dot q` of the kinetic energy
+:math:`\\tfrac12\\sum_k m_k v_{c,k}^\\top v_{c,k} + \\omega_k^\\top I_k \\omega_k`);
 :math:`C` by Christoffel symbols of :math:`M`. Origin entries below ``1e-14`` (``cos(pi/2)`` of a
-rounded ``pi/2``) are set to zero, a change far below the 1e-9 cross-check with Pinocchio.
+rounded ``pi/2``) and inertia entries below ``1e-14`` of the body's largest are set to zero, a
+change far below the 1e-9 cross-check with Pinocchio.
 """
 
 from __future__ import annotations
@@ -498,6 +500,52 @@ def _rnea(links: list[_Link], dq: ca.SX, ddq: ca.SX, gravity: float) -> ca.SX:
     return ca.vertcat(*tau)
 
 
+def _crba(links: list[_Link]) -> ca.SX:
+    r"""The joint-space inertia matrix by the composite-rigid-body algorithm, in body frames.
+
+    Inward, the composite body of links k..n in frame k: mass :math:`m`, first moment :math:`h`
+    and rotational inertia :math:`I_o` about the frame's origin; link k+1's composite moves into
+    frame k as :math:`h \leftarrow R h + m p` and
+    :math:`I_o \leftarrow R I_o R^T - m[p]_\times^2 - [p]_\times[Rh]_\times - [Rh]_\times[p]_\times`
+    (the parallel-axis theorem about a point that is not the centre of mass). Column j: the
+    force and moment the composite j needs for a unit acceleration of joint j (revolute:
+    :math:`a\times h` and :math:`I_o a`; prismatic: :math:`m a` and :math:`h\times a`), carried
+    inward (:math:`f \leftarrow R f`, :math:`n \leftarrow R n + p\times R f`) and projected on
+    each joint's axis. The same matrix as the coefficients of RNEA in :math:`\ddot q`; for UR5 336
+    operations against 538 for the lower triangle of n RNEA columns. Exactly symmetric.
+    """
+    n = len(links)
+    comp: list[tuple[float, ca.SX, ca.SX]] = [None] * n  # type: ignore[list-item]
+    for k in reversed(range(n)):
+        body = links[k].body
+        c = np.array(body.com)
+        m = body.mass
+        h = ca.SX(m * c)
+        Io = ca.SX(_snapped_inertia(body) + m * (c @ c * np.eye(3) - np.outer(c, c)))
+        if k + 1 < n:
+            mc, hc, Ic = comp[k + 1]
+            R, p = links[k + 1].R, links[k + 1].p
+            hr = R @ hc
+            P, H = ca.skew(p), ca.skew(hr)
+            Io = Io + (R @ Ic @ R.T - mc * (P @ P) - P @ H - H @ P)
+            h = h + hr + mc * p
+            m = m + mc
+        comp[k] = (m, h, Io)
+    M = ca.SX(n, n)
+    for j in range(n):
+        m, h, Io = comp[j]
+        a = ca.SX(links[j].a)
+        f, mom = (m * a, ca.cross(h, a)) if links[j].prismatic else (ca.cross(a, h), Io @ a)
+        for i in range(j, -1, -1):
+            if i < j:
+                R, p = links[i + 1].R, links[i + 1].p
+                f = R @ f
+                mom = R @ mom + ca.cross(p, f)
+            ai = ca.SX(links[i].a)
+            M[i, j] = M[j, i] = ca.dot(ai, f) if links[i].prismatic else ca.dot(ai, mom)
+    return M
+
+
 def derive_urdf(chain: Chain, gravity: float = 9.81) -> UrdfSymbolic:
     r"""M(q), C(q, q̇), G(q) and the inverse dynamics of ``chain``, gravity ``gravity`` along −z
     of the base frame.
@@ -505,9 +553,9 @@ def derive_urdf(chain: Chain, gravity: float = 9.81) -> UrdfSymbolic:
     Derived in CasADi's SX graph (symbolic, with shared subexpressions) by recursive Newton–Euler
     (:func:`_rnea`): the inverse dynamics :math:`\tau = \mathrm{RNEA}(q, \dot q, \ddot q)`, the
     bias :math:`C\dot q + G = \mathrm{RNEA}(q, \dot q, 0)`, :math:`G = \mathrm{RNEA}(q, 0, 0)` and
-    :math:`M = \partial\,\mathrm{RNEA}(q, 0, \ddot q)/\partial\ddot q` without gravity (the
-    coefficients of a linear function: exact, not a finite difference; its lower triangle mirrored). :math:`C` is the
-    Christoffel matrix of this :math:`M` (CasADi derivatives of :math:`M\dot q`); only the model
+    :math:`M` by the composite-rigid-body algorithm (:func:`_crba`; the same matrix as
+    :math:`\partial\,\mathrm{RNEA}(q, 0, \ddot q)/\partial\ddot q` without gravity, which was
+    built before: 538 operations for UR5 against 336). :math:`C` is the Christoffel matrix of this :math:`M` (CasADi derivatives of :math:`M\dot q`); only the model
     command and the skew-symmetry check use it, the simulator uses the RNEA vectors. Sympy's
     automatic distribution of floats over sums made a symbolic derivation take minutes for three
     random joints.
@@ -522,14 +570,7 @@ def derive_urdf(chain: Chain, gravity: float = 9.81) -> UrdfSymbolic:
     inverse = _rnea(links, dq, ddq, gravity)
     bias = _rnea(links, dq, zero, gravity)
     G = _rnea(links, zero, zero, gravity)
-    # Column j of M is RNEA(q, 0, e_j) without gravity; its rows i >= j need only the bodies from
-    # joint j outwards, so the lower triangle mirrored (M is symmetric) costs 0.7 of the full matrix
-    # for UR5 (dead-code elimination drops what the rows above the diagonal would add).
-    columns = ca.jacobian(_rnea(links, zero, ddq, 0.0), ddq)
-    M = ca.SX(n, n)
-    for i in range(n):
-        for j in range(n):
-            M[i, j] = columns[max(i, j), min(i, j)]
+    M = _crba(links)
     # The Christoffel sum C_kj = ½ Σ_i (∂M_kj/∂q_i + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇_i, term by term:
     # Σ_i ∂M_kj/∂q_i q̇_i = Ṁ_kj, Σ_i ∂M_ki/∂q_j q̇_i = J_kj and (M symmetric) Σ_i ∂M_ij/∂q_k q̇_i = J_jk
     # with J = ∂(M q̇)/∂q. Derivatives of M q̇ instead of n² of M: about half the operations for UR5.

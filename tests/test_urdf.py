@@ -322,3 +322,46 @@ def test_paper_arm_urdf_simulates_like_the_builtin_arm(noise: float, mass_scale:
     other = simulate(heavier, duration=1.0, noise=noise, seed=2, backend="vm")
     if mass_scale is None:
         assert _max_rel(np.asarray(other.tau), np.asarray(runs[0].tau)) > 1e-6
+
+
+def test_spd_solve_divides_once_per_pivot() -> None:
+    """The LDLᵀ solve has one division per pivot (CasADi rewrites ``x * (1/d)`` as ``x / d``,
+    which once made it 21 for a 6×6) and solves a random SPD system to round-off."""
+    import casadi as ca
+
+    from stability.casadi_model import spd_solve
+
+    n = 6
+    M, b = ca.SX.sym("M", n, n), ca.SX.sym("b", n)
+    f = ca.Function("f", [M, b], [spd_solve(M, b)])
+    ops = [f.instruction_id(k) for k in range(f.n_instructions())]
+    assert ops.count(ca.OP_DIV) == n
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(n, n))
+    A = A @ A.T + n * np.eye(n)
+    rhs = rng.normal(size=n)
+    x = np.array(f(A, rhs)).ravel()
+    assert np.abs(A @ x - rhs).max() < 1e-12 * np.abs(rhs).max() * np.linalg.cond(A)
+
+
+@pytest.mark.parametrize("axis", [(0.0, 0.0, 1.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0), (0.6, 0.0, 0.8)])
+def test_axis_rotation_coordinate_axes_exact(axis: tuple[float, float, float]) -> None:
+    """About a coordinate axis the rotation's entries are exactly cos q, ±sin q, 0 and 1; every
+    axis agrees with the general Rodrigues formula and is a rotation."""
+    import casadi as ca
+
+    from stability.urdf import _axis_rotation
+
+    a = np.array(axis)
+    q = ca.SX.sym("q")
+    R = ca.Function("R", [q], [_axis_rotation(a, q)])
+    k = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    for x in (0.3, -2.1, 3.0):
+        Rx = np.array(R(x))
+        general = np.eye(3) + np.sin(x) * k + (1 - np.cos(x)) * (k @ k)
+        assert np.abs(Rx - general).max() < 1e-15
+        assert np.abs(Rx @ Rx.T - np.eye(3)).max() < 1e-15
+        if np.count_nonzero(a) == 1:
+            i = int(np.flatnonzero(a)[0])
+            assert Rx[i, i] == 1.0 and all(Rx[j, j] == np.cos(x) for j in range(3) if j != i)
+            assert set(np.abs(Rx[~np.eye(3, dtype=bool)])) <= {0.0, abs(np.sin(x))}
