@@ -920,8 +920,9 @@ def _lmi_part(
     if tau == 0.0:
         res = _lyapunov_result(A0 + A1, tau, eps, prefix="τ = 0: ")
     else:
-        # SCS is tried only where Clarabel's answer is inconclusive (e.g. "optimal_inaccurate");
-        # its matrices go through the same NumPy re-check
+        # SCS is tried only where Clarabel's answer is inconclusive (e.g. "optimal_inaccurate"), and only
+        # here, at the asked τ (and the one delay-independent solve below): the τ_max search probes
+        # Clarabel alone (lmi's "Retries"); its matrices go through the same NumPy re-check
         res = lmi.certify_lmi(A0, A1, tau, method=method, order=order, epsilon=eps, solvers=_SOLVERS)
     if marginal:
         return res, 0.0
@@ -951,6 +952,9 @@ def _tau_max_part(
     return lmi.max_certified_tau(A0, A1, method=method, order=order, epsilon=eps, tol=tol, upper=upper).tau_max
 
 
+#: Solvers of the LMI at the asked τ: SCS after Clarabel and its retry. Not used by the τ_max search
+#: (:func:`stability.lmi.max_certified_tau` probes with Clarabel alone: in the project's tests SCS
+#: certified no search probe in 522 solves, 85 s; lmi's module docstring has the figures).
 _SOLVERS = ("CLARABEL", "SCS")
 
 #: ``route="auto"`` uses the polytopic cover for a joint with at least this many distinct delayed modes.

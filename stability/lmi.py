@@ -53,6 +53,19 @@ pass it, a solver error) is retried: Clarabel once more on a freshly built probl
 canonicalisation and a new solver object, no cached state) with a 10× larger static KKT
 regularisation (:data:`RETRY_SETTINGS`), then the next solver of ``solvers``. Every attempt is
 judged by the same rule and listed in :attr:`LMIResult.attempts`.
+
+SCS (first-order, tolerances ``eps_abs = eps_rel = 1e-5`` through cvxpy, ten times the margin
+``ε = 1e-6`` it is asked to resolve) is that next solver only where a caller asks for it: certify
+does at the delay the user asked about (``certify._SOLVERS``); the τ_max searches
+(:func:`max_certified_tau`, :func:`max_certified_tau_polytope`) default to Clarabel and its fresh
+retry alone. Measured before that default (session 4): of the 460 SCS solves inside τ_max searches in
+tests/test_reliability.py and tests/test_lmi.py (73 s of SCS time) none certified anything; 59 ended
+"not certified" on a t* of 3·10⁻⁷–9.9·10⁻⁷ against ε = 10⁻⁶, below SCS's own tolerance, and 401
+inconclusive; in tests/test_certify.py 62 search solves (12 s), none certified. On the paper's
+configurations SCS was reached once (``stability margin --protocol symmetric``, Jensen, "not
+certified"), and every τ_max of ``stability certify --protocol symmetric`` (each method) and of
+``stability margin --protocol symmetric`` is the same without it. Whatever a solver says, only the
+NumPy re-check certifies, so the policy decides effort, never a verdict's soundness.
 """
 
 from __future__ import annotations
@@ -125,8 +138,9 @@ _DPP_LIMIT = 20_000
 #: default 1e-8. Measured on the paper's symmetric modes (Wirtinger, τ ≈ 0.636): the default ends
 #: "AlmostSolved" with re-check margins 3e-2, this setting ends "Solved" with the same optimum.
 RETRY_SETTINGS: dict[str, Any] = {"static_regularization_constant": 1e-7}
-#: SCS is the last resort for an undecided point; its default cap of 100 000 iterations cost 15 s per
-#: undecided solve on the paper's modes at large τ (measured), while its decided answers there took
+#: SCS is the last resort for an undecided point where a caller lists it (certify: at the asked delay
+#: only, not in the τ_max searches; see "Retries" above); its default cap of 100 000 iterations cost 15 s
+#: per undecided solve on the paper's modes at large τ (measured), while its decided answers there took
 #: under 1 000 iterations. 5 000 keeps a hopeless point cheap; the re-check still decides.
 _SCS_SETTINGS: dict[str, Any] = {"max_iters": 5000}
 
@@ -1076,6 +1090,24 @@ def certify_lyapunov(A: Any, epsilon: float = 1e-6, *, solvers: tuple[str, ...] 
 
 #: Cap on the probes of one search (a clean bisection to 1e-4 from a warm start needs ~10).
 _MAX_PROBES = 80
+#: Cap on the *unknown* probes (inconclusive after every retry) of one :func:`max_certified_tau` /
+#: :func:`max_certified_tau_polytope` search: once reached, the growth phase stops at the probe that
+#: reached it (a bound of the search, like ``tau_hi``, not a boundary) and the refinement stops, so
+#: ``tau_max`` is the largest certified probe so far (a certified probe, as always; only the search
+#: effort is bounded). Measured (session 4): the paper's configurations have at most one unknown probe
+#: per search (``stability certify --protocol symmetric``, every method, and ``stability margin
+#: --protocol symmetric``: every τ_max unchanged). Parts stable for every delay whose delay-independent
+#: LMI fails are searched by the delay-dependent one up to τ ≈ 100–300 (random networks of
+#: tests/test_reliability.py), where Clarabel fails numerically on nearly every probe (no Clarabel
+#: setting tried decides them: static regularisation 1e-7/1e-6, faer, no equilibration, tighter
+#: tolerances): the search doubled over unknown probes to 1e6 τ0 and spent its 80-probe cap refining
+#: between them (≈ 190 solves, 15–20 s per part). With the budget: 3–7 s per network of three such
+#: parts instead of 45–57 s; τ_max of those six parts 0.6–30 % lower (136.9 → 133.4, 315.1 → 219.2;
+#: exact margin ∞), with SCS off as well: the search effort where the LMI is numerically undecidable.
+_MAX_UNKNOWN = 12
+#: In a budgeted search, this many consecutive unknown growth probes end the growth at the first of
+#: them (one unknown doubling is still stepped over).
+_GROWTH_UNKNOWN = 2
 
 
 @dataclass(frozen=True)
@@ -1102,9 +1134,15 @@ def _verdict_of(r: Any) -> str:
 class _Prober:
     """Probes of a one-parameter search: each certified, not certified or unknown (inconclusive)."""
 
-    def __init__(self, run: Callable[[float], Any]) -> None:
+    def __init__(self, run: Callable[[float], Any], max_unknown: int | None = None) -> None:
         self.run = run
         self.probes: dict[float, Any] = {}
+        self.max_unknown = max_unknown
+
+    @property
+    def exhausted(self) -> bool:
+        """The budget of unknown probes (``max_unknown``) is spent."""
+        return self.max_unknown is not None and len(self.unknowns()) >= self.max_unknown
 
     @property
     def iterations(self) -> int:
@@ -1179,7 +1217,7 @@ class _Prober:
             hi = min(above, default=hi)
             inside = sorted({lo, hi, *(x for x in self.probes if lo < x < hi)})
             width, a, b = max((y - x, x, y) for x, y in itertools.pairwise(inside))
-            if width <= tol or self.iterations >= _MAX_PROBES:
+            if width <= tol or self.iterations >= _MAX_PROBES or self.exhausted:
                 return lo, hi
             if last is not None:
                 moved = "lo" if lo != last[0] else "hi" if hi != last[1] else None
@@ -1192,7 +1230,7 @@ class _Prober:
 
 
 def _search(run: Any, method: str, tau0: float, cap: float | None, top: float | None, tol: float,
-            lower: float | None = None, secant: bool = False) -> _Outcome:
+            lower: float | None = None, secant: bool = False, max_unknown: int | None = None) -> _Outcome:
     r"""Largest certified parameter over ``run(τ) -> result`` (``.certified``, optionally ``.verdict``).
 
     Every probe is one of *certified*, *not certified* or *unknown* (``"inconclusive"`` after
@@ -1206,6 +1244,12 @@ def _search(run: Any, method: str, tau0: float, cap: float | None, top: float | 
     warm upper end: certified, it is the lower end of the bracket at once; not certified, the steps
     down start from it. ``secant``: refine by safeguarded interpolation of the optimal margin
     (:meth:`_Prober.refine`) instead of pure bisection.
+
+    ``max_unknown``: budget of unknown probes (default: none, the search of :func:`search_tau`). With
+    a budget, :data:`_GROWTH_UNKNOWN` unknown growth probes in a row, or an unknown growth probe once
+    the budget is spent, end the growth at the first unknown of the run as the search's upper bound
+    (as ``cap`` would: a bound of the effort, not a boundary), and the refinement stops when the
+    budget is spent. The result is still the largest certified probe; the note says what stopped.
     """
     if method == "delay-independent":
         r = run(1.0 if cap is None else cap)
@@ -1214,14 +1258,14 @@ def _search(run: Any, method: str, tau0: float, cap: float | None, top: float | 
         unknown = (1.0 if cap is None else cap,) if _verdict_of(r) == INCONCLUSIVE else ()
         return _Outcome(0.0, 1, (r,), f"not certified: {r.reason}", unknown)
 
-    prober = _Prober(run)
+    prober = _Prober(run, max_unknown)
     probes, probe, verdict, unknowns = prober.probes, prober.probe, prober.verdict, prober.unknowns
 
     if cap is not None:
         tau0 = min(tau0, cap)
         if top is not None and top > cap:
             top = None  # the cap is below the warm start: the cold search handles it
-    warm = ""
+    warm = bounded = ""
     lo: float | None = None
     hi: float | None = None
     if top is not None and not top > 0:
@@ -1269,16 +1313,24 @@ def _search(run: Any, method: str, tau0: float, cap: float | None, top: float | 
             last = min(probes)
             return _Outcome(0.0, prober.iterations, (probes[last],), f"not certified at any τ down to {last:.1e}", unknowns())
     if hi is None:
-        # growth phase: double until a probe is not certified (unknown probes are stepped over)
+        # growth phase: double until a probe is not certified (unknown probes are stepped over; in a
+        # budgeted search, at most _GROWTH_UNKNOWN - 1 in a row)
         t = lo
         limit = cap if cap is not None else 1e6 * tau0
+        streak: list[float] = []  # the current run of consecutive unknown growth probes
         while hi is None:
             t = min(2.0 * t, limit)
             r = probe(t)
+            streak = [*streak, t] if verdict(t) == INCONCLUSIVE else []
             if r.certified:
                 lo = t
             elif verdict(t) == NOT_CERTIFIED:
                 hi = t
+            elif max_unknown is not None and (prober.exhausted or len(streak) >= _GROWTH_UNKNOWN):
+                # budgeted search: the first unknown of the run ends the growth as the search's upper
+                # bound (a bound of the effort, like the limit below; not a boundary)
+                hi = streak[0]
+                bounded = f"; growth ended at the unknown probe {hi:.6g} ({len(streak)} unknown doubling(s) in a row)"
             if t >= limit and hi is None:
                 if lo == t:
                     why = "tau_hi" if cap is not None else f"the search limit {limit:.3g}"
@@ -1287,9 +1339,12 @@ def _search(run: Any, method: str, tau0: float, cap: float | None, top: float | 
     lo, hi = prober.refine(lo, hi, tol, secant)
     how = "interpolation of t*(τ) (safeguarded)" if secant else "bisection"
     how += " from the warm upper end" if top is not None and not warm else ""
-    note = how + warm
+    note = how + warm + bounded
     if unknowns():
         note += f"; inconclusive after every retry (unknown, not a boundary) at τ = {', '.join(f'{x:.6g}' for x in unknowns())}"
+    if prober.exhausted:
+        note += (f"; search stopped at its budget of {max_unknown} unknown probes (tau_max is the largest certified"
+                 " probe so far)")
     return _Outcome(lo, prober.iterations, (probes[lo], probes[hi]), note, unknowns())
 
 
@@ -1303,7 +1358,7 @@ def max_certified_tau(
     tol: float = 1e-4,
     tau_hi: float | None = None,
     upper: float | None = None,
-    solvers: tuple[str, ...] = ("CLARABEL", "SCS"),
+    solvers: tuple[str, ...] = ("CLARABEL",),
 ) -> TauSearch:
     r"""Largest delay certified by ``method``: growth phase, then bisection to width ``tol``.
 
@@ -1311,11 +1366,13 @@ def max_certified_tau(
     certified (or ``tau_hi`` is reached); if :math:`\tau_0` is not certified the start shrinks
     by 10 down to :math:`10^{-6}\tau_0`. The bracket is then refined until every gap between
     probes inside it is at most ``tol`` (absolute). A probe whose answer stays
-    ``"inconclusive"`` after every retry (Clarabel, Clarabel on a fresh problem, then the other
-    ``solvers``) is *unknown*: it is neither a certified point nor a boundary, and the search
-    refines around it (:func:`_search`). The returned ``tau_max`` is a certified probe — never an
-    unverified one. Between probes the certified set is not assumed to be an interval, but only
-    the probed points are known.
+    ``"inconclusive"`` after every retry (Clarabel, Clarabel on a fresh problem, then any other
+    ``solvers``: none by default: SCS certified no probe of the project's searches, see the module
+    docstring) is *unknown*: it is neither a certified point nor a boundary, and the search
+    refines around it (:func:`_search`), within a budget of :data:`_MAX_UNKNOWN` unknown probes:
+    two unknown doublings in a row end the growth at the first of them, and a spent budget ends the
+    search. The returned ``tau_max`` is a certified probe — never an unverified one. Between probes
+    the certified set is not assumed to be an interval, but only the probed points are known.
 
     ``upper`` is a warm start from above, typically the exact delay margin: at the margin a
     characteristic root lies on the imaginary axis, so no LK certificate (which proves
@@ -1341,7 +1398,7 @@ def max_certified_tau(
         return certify_lmi(a, b, t, method=method, order=order, epsilon=eps, solvers=solvers)
 
     tau0 = 1.0 / (1.0 + np.linalg.norm(a, 2) + np.linalg.norm(b, 2))
-    out = _search(run, method, tau0, cap, top, tol)
+    out = _search(run, method, tau0, cap, top, tol, max_unknown=_MAX_UNKNOWN)
     note = out.note
     if note.startswith("not certified at any"):
         note += f"; A + B is {'' if hurwitz else 'not '}Hurwitz"
@@ -1358,7 +1415,7 @@ def max_certified_tau_polytope(
     tau_hi: float | None = None,
     upper: float | None = None,
     check: Any = (),
-    solvers: tuple[str, ...] = ("CLARABEL", "SCS"),
+    solvers: tuple[str, ...] = ("CLARABEL",),
 ) -> TauSearch:
     """Largest delay :func:`certify_polytope` certifies; the search of :func:`max_certified_tau`.
 
@@ -1379,7 +1436,7 @@ def max_certified_tau_polytope(
         return certify_polytope(verts, t, method=method, order=order, epsilon=eps, check=checks, solvers=solvers)
 
     norm = max(np.linalg.norm(a, 2) + np.linalg.norm(b, 2) for a, b in verts)
-    out = _search(run, method, 1.0 / (1.0 + norm), cap, top, tol)
+    out = _search(run, method, 1.0 / (1.0 + norm), cap, top, tol, max_unknown=_MAX_UNKNOWN)
     return TauSearch(out.value, out.iterations, out.results, tol, method, label_order, out.note, out.unknown)
 
 

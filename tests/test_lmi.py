@@ -372,6 +372,44 @@ def test_search_steps_around_inconclusive_points(monkeypatch):
     assert lmi.max_certified_tau(A2, B2, method="jensen", tol=1e-3).tau_max < 0.31
 
 
+def test_search_spends_at_most_its_budget_of_unknown_probes(monkeypatch):
+    """Undecidable above τ = 1 (Clarabel failing on every probe there): the search stops at its budget.
+
+    Before the budget this search doubled over unknown probes to 1e6 τ0 and refined between them until
+    the 80-probe cap; the answer must still be a certified probe, and the budget must be what stopped it.
+    """
+    seen = []
+
+    def fake(A, B, tau, **kwargs):
+        seen.append(tau)
+        verdict = lmi.CERTIFIED if tau < 1.0 else lmi.INCONCLUSIVE
+        return lmi.LMIResult(verdict, "fake", "optimal", {}, {}, 1e-6, 0.0, "jensen", 0, tau)
+
+    monkeypatch.setattr(lmi, "certify_lmi", fake)
+    s = lmi.max_certified_tau(A2, B2, method="jensen", tol=1e-3)
+    assert s.tau_max < 1.0 and fake(A2, B2, s.tau_max).certified
+    assert len(s.unknown) == lmi._MAX_UNKNOWN and sum(t >= 1.0 for t in seen) == lmi._MAX_UNKNOWN
+    assert "budget" in s.note and "growth ended" in s.note
+    assert s.tau_max > 0.9  # the budget went to the bracket above the last certified probe, not to huge τ
+    # control: the unbudgeted search (that of search_tau) on the same answers spends its whole probe cap
+    seen.clear()
+    out = lmi._search(lambda t: fake(A2, B2, t), "jensen", 0.2, None, None, 1e-3)
+    assert len(out.unknown) > 3 * lmi._MAX_UNKNOWN and out.iterations == lmi._MAX_PROBES
+
+
+def test_budgeted_growth_still_steps_over_one_unknown_doubling(monkeypatch):
+    """One isolated unknown growth probe is stepped over; the certified set above it is found."""
+
+    def fake(A, B, tau, **kwargs):
+        verdict = lmi.INCONCLUSIVE if 0.5 < tau < 0.9 else (lmi.CERTIFIED if tau < 2.0 else lmi.NOT_CERTIFIED)
+        return lmi.LMIResult(verdict, "fake", "optimal", {}, {}, 1e-6, 0.0, "jensen", 0, tau)
+
+    monkeypatch.setattr(lmi, "certify_lmi", fake)
+    s = lmi.max_certified_tau(A2, B2, method="jensen", tol=1e-3)
+    assert 2.0 - 2e-3 < s.tau_max < 2.0
+    assert s.unknown and "growth ended" not in s.note and "budget" not in s.note
+
+
 # --------------------------------------------------------------------------- the engine's vertices
 
 
