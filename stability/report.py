@@ -84,9 +84,13 @@ class ReportResult:
 def _figure(fig: plt.Figure, name: str, title: str, caption: str) -> Figure:
     panels = tuple(ax.get_ylabel() for ax in fig.axes if ax.get_visible())
     png, svg = io.BytesIO(), io.BytesIO()
+    # The tight box once for both files: ``bbox_inches="tight"`` lays the figure out again in each
+    # savefig (a third of the drawing time); the box is that of savefig's own default padding.
+    fig.draw_without_rendering()
+    box = fig.get_tightbbox(fig.canvas.get_renderer()).padded(plt.rcParams["savefig.pad_inches"])
     # Fixed metadata keeps the files identical from run to run (no creation date inside).
-    fig.savefig(png, format="png", dpi=110, bbox_inches="tight", metadata={"Software": None})
-    fig.savefig(svg, format="svg", bbox_inches="tight", metadata={"Date": None, "Creator": None})
+    fig.savefig(png, format="png", dpi=110, bbox_inches=box, metadata={"Software": None})
+    fig.savefig(svg, format="svg", bbox_inches=box, metadata={"Date": None, "Creator": None})
     plt.close(fig)
     return Figure(name, title, caption, png.getvalue(), svg.getvalue(), panels)
 
@@ -207,18 +211,40 @@ def roots_figure(cert: Certificate) -> Figure:
     return _figure(fig, "roots", "Characteristic roots", caption)
 
 
-def abscissa_figure(cert: Certificate, *, points: int = 80) -> tuple[Figure, dict[str, Any]]:
-    """Spectral abscissa (modulo structural zero roots) against τ, stability intervals shaded."""
+def abscissa_grid(cert: Certificate, *, points: int = 80) -> tuple[np.ndarray, list[Any]]:
+    """The delays of the abscissa figure (0 to twice τ or 1.5 times the largest finite margin) and
+    the distinct delayed systems of ``cert``'s parts."""
     systems: dict[bytes, Any] = {}
     for part in cert.parts:
         systems.setdefault(system_key(part.system), part)
     finite = [p.margin.margin for p in systems.values() if math.isfinite(p.margin.margin) and p.margin.margin > 0]
     tau_hi = max([2.0 * cert.tau, 1.5 * max(finite, default=0.0), 0.1])
-    taus = np.linspace(0.0, tau_hi, points)
-    curve = np.full(points, -np.inf)
-    for part in systems.values():
-        vals = np.array([spectral.is_stable(part.system.A0, part.system.A1, t).abscissa for t in taus])
-        curve = np.maximum(curve, vals)
+    return np.linspace(0.0, tau_hi, points), [p.system for p in systems.values()]
+
+
+def abscissa_curve(systems: list[tuple[np.ndarray, np.ndarray]], taus: np.ndarray) -> np.ndarray:
+    """Largest spectral abscissa (modulo structural zero roots) of the systems ``(A0, A1)`` at each delay."""
+    curve = np.full(len(taus), -np.inf)
+    for a0, a1 in systems:
+        curve = np.maximum(curve, [spectral.is_stable(a0, a1, t).abscissa for t in taus])
+    return curve
+
+
+def abscissa_figure(cert: Certificate, *, points: int = 80, curve: Any = None) -> tuple[Figure, dict[str, Any]]:
+    """Spectral abscissa (modulo structural zero roots) against τ, stability intervals shaded.
+
+    ``curve``: :func:`abscissa_curve` on :func:`abscissa_grid` of ``cert`` with the same ``points``,
+    computed elsewhere (default: here)."""
+    taus, distinct = abscissa_grid(cert, points=points)
+    tau_hi = float(taus[-1])
+    if curve is None:
+        curve = abscissa_curve([(s.A0, s.A1) for s in distinct], taus)
+    curve = np.asarray(curve, dtype=float)
+    if curve.shape != taus.shape:
+        raise ValueError(f"curve: expected {taus.size} values (one per delay), found shape {curve.shape}")
+    systems: dict[bytes, Any] = {}
+    for part in cert.parts:
+        systems.setdefault(system_key(part.system), part)
     # Green is where the loop is asymptotically stable: every part stable. The crossing analysis's
     # intervals are "modulo structural zero roots", so a part with a root at s = 0 for every τ (a
     # marginal loop) is stable nowhere, whatever its other roots do (issue 12 §3).
@@ -314,81 +340,104 @@ def compute_report(cfg: Config, *, quick: bool = False, progress: Progress | Non
     figures: list[Figure] = []
 
     def step(name: str, frac: float, fn: Callable[[], Any]) -> Any:
-        notify(name, frac)
-        t0 = time.perf_counter()
-        value = fn()
-        timings[name] = time.perf_counter() - t0
-        return value
+        return _timed(timings, notify, name, frac, fn)
 
-    # The proof audit (symbolic claims and the paper's LMI grid, about half the report's work) does
-    # not depend on anything else the report computes: it runs in a second process meanwhile. So do
-    # the protocol and noise studies: they need simulators (paper, compensated, noisy) that the rest
-    # does not, and compiling them is most of a URDF report's time.
-    audit_job = _start(_audit_data, cfg)
-    network_job = _start(functools.partial(_network_studies, quick=quick), cfg)
+    # Two other processes take what needs nothing this one computes: the proof audit (symbolic
+    # claims and the paper's LMI grid), the simulations of the protocol and noise studies that the
+    # configured run and the controller study do not already make (their simulators, compiled
+    # there, are most of a URDF report's time), and later the spectral-abscissa sweep.
+    helpers = _Helpers()
+    try:
+        audit_job = helpers.submit(_audit_data, cfg)
+        memo = SimulationMemo()
+        requests = simulation_requests(cfg, quick=quick)
+        local = requests["configured run"] + requests["SMC vs SOSMC"]
+        remote = _distinct(cfg, requests["protocols"] + requests["noise sweep"], besides=local)
+        sims_job = helpers.submit(_run_simulations, cfg, remote)
+        checks_job = helpers.submit(_model_checks, cfg)
 
-    import sympy as sp
+        import sympy as sp
 
-    from stability.model import derive_model
+        from stability.model import derive_model
 
-    model = step("model", 0.0, lambda: derive_model(cfg.robot))
-    checks = step("model checks", 0.05, lambda: model.checks)
-    robot = robot_view(cfg, model)
-    joints = joint_names(cfg)
-    robot["joint_labels"] = list(joints)
-    if cfg.robot.urdf is None:
-        display = step("model display", 0.08, lambda: {k: model.display(k) for k in ("M", "C", "G")})
-    else:  # a URDF model is a CasADi graph (docs/urdf.md): its matrices at one state, numerically
-        values = model.evaluate(robot["at"]["q"], robot["at"]["dq"])
-        display = {k: sp.Matrix(values[k]).evalf(6) for k in ("M", "C", "G")}
-    data["model"] = {
-        "geometry": cfg.robot.geometry,
-        "robot": robot,
-        "M": [[str(e) for e in row] for row in display["M"].tolist()],
-        "C": [[str(e) for e in row] for row in display["C"].tolist()],
-        "G": [str(e) for e in display["G"]],
-        # LaTeX of the same matrices: the page renders them as MathML (stability.mathml)
-        "latex": {k: sp.latex(display[k], symbol_names={
-            x: rf"\dot q_{{{x.name[2:]}}}" for x in display[k].free_symbols if x.name.startswith("dq")
-        }) for k in ("M", "C", "G")},
-        "checks": checks.as_dict(),
-        "check_method": _check_methods(urdf=cfg.robot.urdf is not None),
-        "bounds": {"m_min": checks.m_min, "m_max": checks.m_max, "argmin": list(checks.argmin),
-                   "argmax": list(checks.argmax)},
-    }
-    # the simulators this process needs are compiled first: the worker's protocol study needs the
-    # configured run's last, and finds it on disk
-    timings.update(_controller_sections(cfg, data, figures, notify, quick=quick, joints=joints))
-    cert = step("certificate", 0.3, lambda: certify(cfg))
-    data["certificate"] = cert.to_dict()
-    # the certificate's parts and their exact analysis, not a second split and root analysis
-    study = step("margin study", 0.45, lambda: margin_study_of(cert, epsilon=cfg.certify.epsilon))
-    data["margin_study"] = study.to_dict()
-    figures.append(step("roots figure", 0.6, lambda: roots_figure(cert)))
-    fig, abscissa = step("abscissa figure", 0.65, lambda: abscissa_figure(cert))
-    figures.append(fig)
-    data["abscissa"] = abscissa
-    if cfg.report.chart is not None:  # [report] chart = {x = ..., y = ...}: a certify sweep and its chart
-        from stability.chart import report_chart
+        model = step("model", 0.0, lambda: derive_model(cfg.robot))
+        robot = robot_view(cfg, model)
+        joints = joint_names(cfg)
+        robot["joint_labels"] = list(joints)
+        if cfg.robot.urdf is None:
+            display = step("model display", 0.08, lambda: {k: model.display(k) for k in ("M", "C", "G")})
+        else:  # a URDF model is a CasADi graph (docs/urdf.md): its matrices at one state, numerically
+            values = model.evaluate(robot["at"]["q"], robot["at"]["dq"])
+            display = {k: sp.Matrix(values[k]).evalf(6) for k in ("M", "C", "G")}
+        data["model"] = {
+            "geometry": cfg.robot.geometry,
+            "robot": robot,
+            "M": [[str(e) for e in row] for row in display["M"].tolist()],
+            "C": [[str(e) for e in row] for row in display["C"].tolist()],
+            "G": [str(e) for e in display["G"]],
+            # LaTeX of the same matrices: the page renders them as MathML (stability.mathml)
+            "latex": {k: sp.latex(display[k], symbol_names={
+                x: rf"\dot q_{{{x.name[2:]}}}" for x in display[k].free_symbols if x.name.startswith("dq")
+            }) for k in ("M", "C", "G")},
+        }
+        from stability.simulate import chattering_study
 
-        chart, data["chart"] = step("stability chart", 0.75, lambda: report_chart(cfg, quick=quick))
-        x, y = cfg.report.chart
-        figures.append(_figure(chart, "chart", f"Stability chart over {x} and {y}", (
-            "Shaded: exactly stable (from the characteristic roots); black: the exact boundary; hatched: grid points "
-            "the LMI certifies; blue dots: the largest delay the LMI certifies; star: the configured point "
-            "(docs/sweep.md).")))
-    timings.update(_network_sections(cfg, data, figures, notify, quick=quick, joints=joints, network=network_job))
-    extra = _extra_sections(cfg, cert, quick=quick, step=step)
-    data["sections"] = [
-        {"id": sec.id, "title": sec.title, "template": sec.template, "after": sec.after, "data": sec.data,
-         "figures": [f.name for f in sec.figures]}
-        for sec in extra
-    ]
-    figures.extend(f for sec in extra for f in sec.figures)
-    notify("proof audit", 0.95)
-    waited = time.perf_counter()
-    data["audit"], timings["proof audit"] = audit_job()
-    timings["proof audit (waited for)"] = time.perf_counter() - waited
+        kwargs = _sim_kwargs(cfg, quick)
+        sim = data.setdefault("simulation", {})
+        sim.update({"quick": quick, "duration": kwargs.get("duration", cfg.simulation.duration)})
+        run = step("simulation: configured run", 0.1, lambda: memo(cfg, **kwargs))
+        sim["configured run"] = {"metrics": run.metrics.to_dict() if run.metrics else None, "backend": run.backend,
+                                 "real_time_factor": run.real_time_factor}
+        chat = step("simulation: SMC vs SOSMC", 0.2, lambda: memo.study(chattering_study, cfg, **kwargs))
+        sim["chattering"] = {k: v for k, v in chat.items() if k != "series"}
+
+        cert = step("certificate", 0.3, lambda: certify(cfg))
+        data["certificate"] = cert.to_dict()
+        taus, systems = abscissa_grid(cert)
+        # one job per system: the two workers share them (one point of one system can take seconds)
+        curve_jobs = [helpers.submit(abscissa_curve, [(s.A0, s.A1)], taus) for s in systems]
+        figures.extend(step("figures: trajectories", 0.35, lambda: _trajectory_figures(run, cfg, joints)))
+        figures.append(step("figures: torques", 0.4, lambda: _torque_figure(chat, joints)))
+        # the certificate's parts and their exact analysis, not a second split and root analysis
+        study = step("margin study", 0.45, lambda: margin_study_of(cert, epsilon=cfg.certify.epsilon))
+        data["margin_study"] = study.to_dict()
+        figures.append(step("roots figure", 0.5, lambda: roots_figure(cert)))
+        if cfg.report.chart is not None:  # [report] chart = {x = ..., y = ...}: a certify sweep and its chart
+            from stability.chart import report_chart
+
+            chart, data["chart"] = step("stability chart", 0.6, lambda: report_chart(cfg, quick=quick))
+            x, y = cfg.report.chart
+            figures.append(_figure(chart, "chart", f"Stability chart over {x} and {y}", (
+                "Shaded: exactly stable (from the characteristic roots); black: the exact boundary; hatched: grid "
+                "points the LMI certifies; blue dots: the largest delay the LMI certifies; star: the configured point "
+                "(docs/sweep.md).")))
+        timings.update(_network_sections(cfg, data, figures, notify, memo=memo, quick=quick, joints=joints,
+                                         runs=sims_job))
+        curve = step("abscissa curve (waited for)", 0.8,
+                     lambda: functools.reduce(np.maximum, (job() for job in curve_jobs), np.full(taus.size, -np.inf)))
+        checks, timings["model checks"] = step("model checks (waited for)", 0.82, checks_job)
+        data["model"].update({
+            "checks": checks.as_dict(),
+            "check_method": _check_methods(urdf=cfg.robot.urdf is not None),
+            "bounds": {"m_min": checks.m_min, "m_max": checks.m_max, "argmin": list(checks.argmin),
+                       "argmax": list(checks.argmax)},
+        })
+        fig, abscissa = step("abscissa figure", 0.85, lambda: abscissa_figure(cert, curve=curve))
+        figures.append(fig)
+        data["abscissa"] = abscissa
+        extra = _extra_sections(cfg, cert, quick=quick, step=step)
+        data["sections"] = [
+            {"id": sec.id, "title": sec.title, "template": sec.template, "after": sec.after, "data": sec.data,
+             "figures": [f.name for f in sec.figures]}
+            for sec in extra
+        ]
+        figures.extend(f for sec in extra for f in sec.figures)
+        notify("proof audit", 0.95)
+        waited = time.perf_counter()
+        data["audit"], timings["proof audit"] = audit_job()
+        timings["proof audit (waited for)"] = time.perf_counter() - waited
+    finally:
+        helpers.close()
     data["timings"] = timings
     data["figures"] = [{"name": f.name, "title": f.title, "caption": f.caption, "panels": list(f.panels)} for f in figures]
     return ReportContent(data=data, figures=tuple(figures), verdict=cert.verdict)
@@ -403,30 +452,54 @@ def _audit_data(cfg: Config) -> tuple[dict[str, Any], float]:
     return audit.to_dict(), time.perf_counter() - t0
 
 
-def _start(fn: Callable[[Config], Any], cfg: Config) -> Callable[[], Any]:
-    """Run ``fn(cfg)`` in a second process; the returned function waits for its value.
+def _model_checks(cfg: Config) -> tuple[Any, float]:
+    """The model checks of ``cfg``'s arm and the seconds they took (runs in a worker process)."""
+    from stability.model import derive_model
 
-    ``forkserver``: the worker does not inherit this process's threads or locks (a progress bar's
-    refresh thread, solver pools). Where no process can be started, ``fn`` runs when asked for.
+    t0 = time.perf_counter()
+    checks = derive_model(cfg.robot).checks
+    return checks, time.perf_counter() - t0
+
+
+class _Helpers:
+    """Up to two other processes; ``submit(fn, *args)`` returns a function that waits for ``fn(*args)``.
+
+    ``forkserver``: a worker does not inherit this process's threads or locks (a progress bar's
+    refresh thread, solver pools). Where no process can be started, or a worker dies (killed, out
+    of memory), ``fn`` runs here when its value is asked for.
     """
-    import concurrent.futures
-    import multiprocessing
 
-    try:
-        pool = concurrent.futures.ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("forkserver"))
-        future = pool.submit(fn, cfg)
-    except (OSError, ValueError, RuntimeError):
-        return lambda: fn(cfg)
+    def __init__(self, workers: int = 2) -> None:
+        import concurrent.futures
+        import concurrent.futures.process
+        import multiprocessing
 
-    def wait() -> Any:
+        self._broken = concurrent.futures.process.BrokenProcessPool
         try:
-            return future.result()
-        except concurrent.futures.process.BrokenProcessPool:  # the worker died (killed, out of memory): again here
-            return fn(cfg)
-        finally:
-            pool.shutdown(wait=True)
+            self._pool: Any = concurrent.futures.ProcessPoolExecutor(
+                max_workers=workers, mp_context=multiprocessing.get_context("forkserver"))
+        except (OSError, ValueError, RuntimeError):
+            self._pool = None
 
-    return wait
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Callable[[], Any]:
+        if self._pool is None:
+            return lambda: fn(*args)
+        try:
+            future = self._pool.submit(fn, *args)
+        except (OSError, ValueError, RuntimeError):  # BrokenProcessPool is a RuntimeError
+            return lambda: fn(*args)
+
+        def wait() -> Any:
+            try:
+                return future.result()
+            except self._broken:
+                return fn(*args)
+
+        return wait
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
 
 
 def write_report(content: ReportContent, out: str | Path, *, force: bool = False) -> Path:
@@ -592,6 +665,7 @@ def _mathml(latex: Any, display: bool = False) -> Any:
     from stability.mathml import to_mathml
 
     return Markup(to_mathml(str(latex or ""), display=display))  # to_mathml escapes what it cannot render
+
 
 
 def _figure_view(fig: Figure) -> dict[str, Any]:
@@ -896,34 +970,129 @@ def _sim_kwargs(cfg: Config, quick: bool) -> dict[str, Any]:
     return {"duration": min(cfg.simulation.duration, 3.0)} if quick else {}
 
 
-def _network_studies(cfg: Config, *, quick: bool = False) -> tuple[dict[str, Any], dict[str, Any], dict[str, float]]:
-    """The protocol study and the noise sweep of ``cfg`` and the seconds each took (a worker runs them).
+#: Noise levels d of the noise study (the paper's Figs. 3–6).
+NOISE_LEVELS = (0.0, 0.05, 0.1, 0.2, 0.3)
 
-    The configured protocol comes last in the protocol study (its simulator is the configured
-    run's, which this process's parent compiles meanwhile: by then it is on disk)."""
+
+def simulation_requests(cfg: Config, *, quick: bool = False) -> dict[str, list[dict[str, Any]]]:
+    """The :func:`~stability.simulate.simulate` calls behind each part of the simulation section, as
+    keyword arguments: the configured run, SMC against SOSMC, each protocol, each noise level."""
     from stability.config import PROTOCOLS
-    from stability.simulate import noise_study, sync_study
 
-    kwargs = _sim_kwargs(cfg, quick)
-    protocols = [p for p in PROTOCOLS if p != cfg.coupling.protocol] + [cfg.coupling.protocol]
+    kw = _sim_kwargs(cfg, quick)
+    return {
+        "configured run": [dict(kw)],
+        "SMC vs SOSMC": [{"controller": kind, **kw} for kind in ("smc", "sosmc")],
+        "protocols": [{"protocol": p, **kw} for p in PROTOCOLS],
+        "noise sweep": [{"noise": d, **kw} for d in NOISE_LEVELS],
+    }
+
+
+# simulate's overrides and the configuration field each replaces, with the field's type (so that
+# noise=0 and noise=0.0, or duration=10 and 10.0, are one run)
+_OVERRIDES: dict[str, tuple[str, str, type]] = {
+    "protocol": ("coupling", "protocol", str),
+    "controller": ("controller", "kind", str),
+    "noise": ("simulation", "noise", float),
+    "seed": ("simulation", "seed", int),
+    "duration": ("simulation", "duration", float),
+}
+
+
+def simulation_key(cfg: Config, **kwargs: Any) -> str | None:
+    """What ``simulate(cfg, **kwargs)`` computes from, as canonical JSON: the whole configuration with
+    the overrides written into it, and the backend. ``None`` when an argument is not plain data (a
+    progress callback, a delay signal, an initial velocity): such a run is never shared."""
+    eff = cfg.to_dict()
+    for section, name, kind in _OVERRIDES.values():
+        eff[section][name] = kind(eff[section][name])
+    backend = "auto"
+    for arg, value in kwargs.items():
+        if arg in _OVERRIDES:
+            if value is not None:  # None is "as configured"
+                section, name, kind = _OVERRIDES[arg]
+                eff[section][name] = kind(value)
+        elif arg == "backend":
+            backend = str(value)
+        elif value is not None:
+            return None
+    return dumps({"config": eff, "backend": backend}, indent=None)
+
+
+class SimulationMemo:
+    """The simulations of one report, each distinct one run once.
+
+    ``memo(cfg, **kwargs)`` is ``simulate(cfg, **kwargs)``, except that a second call with the same
+    :func:`simulation_key` returns the first call's result (the same object: the studies only read
+    it). The paper's report asks for 11 runs of which 8 differ: the controller study's SOSMC run,
+    the configured protocol of the protocol study and the noise-free level of the noise study are
+    the configured run. It lives for one report: nothing is kept between reports.
+    """
+
+    def __init__(self) -> None:
+        from stability.simulate import simulate
+
+        self._simulate = simulate
+        self.runs: dict[str, Any] = {}
+        self.requested: list[str | None] = []
+        self.computed: list[str | None] = []
+
+    def __call__(self, cfg: Config, **kwargs: Any) -> Any:
+        key = simulation_key(cfg, **kwargs)
+        self.requested.append(key)
+        if key is None:
+            self.computed.append(None)
+            return self._simulate(cfg, **kwargs)
+        if key not in self.runs:
+            self.runs[key] = self._simulate(cfg, **kwargs)
+            self.computed.append(key)
+        return self.runs[key]
+
+    def add(self, runs: dict[str, Any]) -> None:
+        """Runs computed elsewhere (the second process), under their keys."""
+        for key, run in runs.items():
+            self.runs.setdefault(key, run)
+
+    def study(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+        """``fn(*args, **kwargs)`` (a study of :mod:`stability.simulate`) with its runs taken from here.
+
+        The studies call ``simulate`` by its module-level name and have no parameter for another
+        runner, so that name is bound to this memo while ``fn`` runs (one thread: the report's).
+        """
+        import importlib
+
+        simulate_module = importlib.import_module("stability.simulate")  # the package's `simulate` is the API function
+        original = simulate_module.simulate
+        simulate_module.simulate = self
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            simulate_module.simulate = original
+
+    def summary(self) -> dict[str, int]:
+        return {"requested": len(self.requested), "distinct": len(set(self.requested) - {None})
+                + self.requested.count(None), "computed here": len(self.computed)}
+
+
+def _distinct(cfg: Config, requests: list[dict[str, Any]], *, besides: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """``requests`` without repeats and without those that are one of ``besides``."""
+    seen = {simulation_key(cfg, **kw) for kw in besides}
+    out = []
+    for kw in requests:
+        key = simulation_key(cfg, **kw)
+        if key is None or key not in seen:
+            seen.add(key)
+            out.append(kw)
+    return out
+
+
+def _run_simulations(cfg: Config, requests: list[dict[str, Any]]) -> tuple[dict[str, Any], float]:
+    """Each of ``requests`` simulated (in a worker): the runs by :func:`simulation_key`, and the seconds."""
+    memo = SimulationMemo()
     t0 = time.perf_counter()
-    sync = sync_study(cfg, protocols=protocols, **kwargs)
-    t1 = time.perf_counter()
-    noise = noise_study(cfg, **kwargs)
-    return sync, noise, {"simulation: protocols": t1 - t0, "simulation: noise sweep": time.perf_counter() - t1}
-
-
-def simulation_sections(cfg: Config, data: dict[str, Any], figures: list[Figure], notify: Progress,
-                        *, quick: bool = False, joints: tuple[str, ...] | None = None,
-                        network: Callable[[], Any] | None = None) -> dict[str, float]:
-    """Run the simulations behind the paper's Figs. 3–10 and add their figures and metrics.
-
-    ``joints`` labels the per-joint panels (default :func:`joint_names`); ``network`` waits for
-    :func:`_network_studies` started elsewhere (default: run them here)."""
-    joints = joint_names(cfg) if joints is None else joints
-    timings = _controller_sections(cfg, data, figures, notify, quick=quick, joints=joints)
-    timings.update(_network_sections(cfg, data, figures, notify, quick=quick, joints=joints, network=network))
-    return timings
+    for kw in requests:
+        memo(cfg, **kw)
+    return memo.runs, time.perf_counter() - t0
 
 
 def _timed(timings: dict[str, float], notify: Progress, name: str, frac: float, fn: Callable[[], Any]) -> Any:
@@ -934,39 +1103,28 @@ def _timed(timings: dict[str, float], notify: Progress, name: str, frac: float, 
     return value
 
 
-def _controller_sections(cfg: Config, data: dict[str, Any], figures: list[Figure], notify: Progress,
-                         *, quick: bool, joints: tuple[str, ...]) -> dict[str, float]:
-    """The configured run (Figs. 3, 8, 10) and SMC against SOSMC (Fig. 7), in this process."""
-    from stability.simulate import chattering_study, simulate
-
-    timings: dict[str, float] = {}
-    kwargs = _sim_kwargs(cfg, quick)
-    sim = data.setdefault("simulation", {})
-    sim.update({"quick": quick, "duration": kwargs.get("duration", cfg.simulation.duration)})
-    run = _timed(timings, notify, "simulation: configured run", 0.1, lambda: simulate(cfg, **kwargs))
-    sim["configured run"] = {"metrics": run.metrics.to_dict() if run.metrics else None, "backend": run.backend,
-                             "real_time_factor": run.real_time_factor}
-    figures.extend(_trajectory_figures(run, cfg, joints))
-    chat = _timed(timings, notify, "simulation: SMC vs SOSMC", 0.2, lambda: chattering_study(cfg, **kwargs))
-    sim["chattering"] = {k: v for k, v in chat.items() if k != "series"}
-    figures.append(_torque_figure(chat, joints))
-    return timings
-
-
-def _network_sections(cfg: Config, data: dict[str, Any], figures: list[Figure], notify: Progress,
-                      *, quick: bool, joints: tuple[str, ...], network: Callable[[], Any] | None) -> dict[str, float]:
-    """Synchronisation per protocol (Figs. 8–10) and the noise sweep (Figs. 3–6), from ``network``."""
+def _network_sections(cfg: Config, data: dict[str, Any], figures: list[Figure], notify: Progress, *,
+                      memo: SimulationMemo, quick: bool, joints: tuple[str, ...],
+                      runs: Callable[[], tuple[dict[str, Any], float]]) -> dict[str, float]:
+    """Synchronisation per protocol (Figs. 8–10) and the noise sweep (Figs. 3–6), from the memo's runs
+    and those ``runs`` waits for."""
     from stability.config import PROTOCOLS
+    from stability.simulate import noise_study, sync_study
 
     timings: dict[str, float] = {}
-    sync, noise, seconds = _timed(timings, notify, "simulation: protocols and noise (waited for)", 0.85,
-                                  network or (lambda: _network_studies(cfg, quick=quick)))
-    timings.update(seconds)
-    sync = {p: sync[p] for p in PROTOCOLS if p in sync}  # shown in the usual order, whatever order they ran in
+    remote, timings["simulations in the second process"] = _timed(
+        timings, notify, "simulations in the second process (waited for)", 0.7, runs)
+    memo.add(remote)
+    kwargs = _sim_kwargs(cfg, quick)
+    sync = _timed(timings, notify, "simulation: protocols", 0.72,
+                  lambda: memo.study(sync_study, cfg, protocols=PROTOCOLS, **kwargs))
+    noise = _timed(timings, notify, "simulation: noise sweep", 0.74,
+                   lambda: memo.study(noise_study, cfg, levels=NOISE_LEVELS, **kwargs))
     sim = data.setdefault("simulation", {})
     sim["protocols"] = {p: {k: v for k, v in b.items() if k not in ("t", "sync_error", "mean_tracking_error")}
                         for p, b in sync.items()}
-    figures.append(_sync_figure(sync, joints))
     sim["noise"] = {k: v for k, v in noise.items() if k != "series"}
-    figures.append(_noise_figure(noise, joints))
+    sim["runs"] = memo.summary() | {"computed in the second process": len(remote)}
+    figures.append(_timed(timings, notify, "figures: synchronisation", 0.76, lambda: _sync_figure(sync, joints)))
+    figures.append(_timed(timings, notify, "figures: noise", 0.78, lambda: _noise_figure(noise, joints)))
     return timings

@@ -433,3 +433,120 @@ def test_urdf_report_renders_in_a_real_browser(urdf_cfg, urdf_built, tmp_path) -
 
     img = Image.open(tmp_path / "urdf.png").convert("RGB")
     assert len(img.getcolors(maxcolors=1 << 20) or []) > 50
+
+
+# --- each distinct simulation once per report -------------------------------------------------
+
+
+def test_report_requests_eleven_runs_of_which_eight_differ(cfg) -> None:
+    # The paper: the SOSMC run of the controller study, the paper protocol of the protocol study and
+    # the noise-free level of the noise study are the configured run (SOSMC, paper protocol, d = 0).
+    requests = report_mod.simulation_requests(cfg)
+    keys = {part: [report_mod.simulation_key(cfg, **kw) for kw in kws] for part, kws in requests.items()}
+    configured = keys["configured run"][0]
+    assert sum(len(k) for k in keys.values()) == 11 and len({k for ks in keys.values() for k in ks}) == 8
+    assert keys["SMC vs SOSMC"] == [keys["SMC vs SOSMC"][0], configured] and keys["SMC vs SOSMC"][0] != configured
+    assert keys["protocols"][0] == configured and configured not in keys["protocols"][1:]
+    assert keys["noise sweep"][0] == configured and configured not in keys["noise sweep"][1:]
+    # control: with noise 5 % configured it is the noise study's 5 % level that repeats the configured
+    # run (and the noise-free level is a run of its own); SMC configured, the SMC run repeats it
+    noisy = cfg.with_overrides(simulation={"noise": 0.05}, controller={"kind": "smc"})
+    k = {part: [report_mod.simulation_key(noisy, **kw) for kw in kws]
+         for part, kws in report_mod.simulation_requests(noisy).items()}
+    assert k["noise sweep"].index(k["configured run"][0]) == 1 and k["noise sweep"][0] != k["configured run"][0]
+    assert k["SMC vs SOSMC"][0] == k["configured run"][0] != k["SMC vs SOSMC"][1]
+
+
+def _changed(value):
+    """A different value of the same kind (for every field of the configuration)."""
+    if isinstance(value, bool):
+        return not value
+    if isinstance(value, (int, float)):
+        return value + 1 if value == 0 else value * 1.5
+    if isinstance(value, str):
+        return value + "x"
+    if isinstance(value, list):
+        return [_changed(value[0]), *value[1:]] if value else [1.0]
+    if value is None:
+        return 1.0
+    if isinstance(value, dict):
+        return {**value, "x": 1}
+    raise TypeError(type(value))
+
+
+class _AsDict:
+    """A configuration given by its ``to_dict()`` (what the key is made of), so that any field can
+    be changed, also to a value the validation would refuse: the key must still tell them apart."""
+
+    def __init__(self, raw):
+        self._raw = raw
+
+    def to_dict(self):
+        return json.loads(json.dumps(self._raw))
+
+
+def test_a_run_that_differs_in_any_input_is_not_shared(cfg) -> None:
+    base = report_mod.simulation_key(cfg)
+    # the overrides as configured, as ints or floats: the same run
+    assert report_mod.simulation_key(cfg, protocol=cfg.coupling.protocol, noise=0, duration=int(cfg.simulation.duration),
+                                     seed=cfg.simulation.seed, controller=cfg.controller.kind, backend="auto") == base
+    raw = cfg.to_dict()
+    seen = {base}
+    for section, values in raw.items():
+        for name, value in values.items():
+            other = json.loads(json.dumps(raw))
+            other[section][name] = _changed(value)
+            key = report_mod.simulation_key(_AsDict(other))
+            assert key not in seen, f"{section}.{name} changed but the run would be shared"
+            seen.add(key)
+    for kw in ({"protocol": "symmetric"}, {"controller": "smc"}, {"noise": 0.1}, {"seed": 3}, {"duration": 0.5},
+               {"backend": "numpy"}):
+        key = report_mod.simulation_key(cfg, **kw)
+        assert key not in seen, f"{kw} would be shared"
+        seen.add(key)
+    # a callback or a delay signal: never shared
+    assert report_mod.simulation_key(cfg, progress=print) is None
+    assert report_mod.simulation_key(cfg, delay_signal=lambda t: t) is None
+
+
+def test_memo_runs_each_distinct_simulation_once(cfg, monkeypatch) -> None:
+    calls = []
+
+    def fake(c, **kw):  # stands for simulate: records what it was asked to compute
+        calls.append(kw)
+        return object()
+
+    memo = report_mod.SimulationMemo()
+    monkeypatch.setattr(memo, "_simulate", fake)
+    first = memo(cfg)
+    assert memo(cfg, noise=0.0, protocol=cfg.coupling.protocol) is first  # the same run: not computed again
+    smc = memo(cfg, controller="smc")
+    assert smc is not first and memo(cfg, controller="smc") is smc
+    assert memo(cfg, progress=print) is not memo(cfg, progress=print)  # not plain data: computed each time
+    assert calls == [{}, {"controller": "smc"}, {"progress": print}, {"progress": print}]
+    assert memo.summary() == {"requested": 6, "distinct": 4, "computed here": 4}
+    # a study of stability.simulate takes its runs from the memo, and the module is restored after
+    sim_mod = importlib.import_module("stability.simulate")
+    original = sim_mod.simulate
+    seen = []
+    assert memo.study(lambda: seen.append(sim_mod.simulate) or 1) == 1
+    assert seen == [memo] and sim_mod.simulate is original
+    with pytest.raises(ZeroDivisionError):
+        memo.study(lambda: 1 / 0)
+    assert sim_mod.simulate is original
+
+
+@pytest.mark.slow
+def test_report_ran_each_distinct_simulation_once(built) -> None:
+    _, result = built
+    sim = result.data["simulation"]
+    # 11 runs asked for, 8 distinct: 2 here (configured, SMC), 6 in the second process, none twice
+    assert sim["runs"] == {"requested": 11, "distinct": 8, "computed here": 2, "computed in the second process": 6}
+    # the shared runs are the configured run's: identical metrics, not merely close
+    configured = sim["configured run"]["metrics"]
+    assert sim["chattering"]["sosmc"] == configured
+    assert sim["protocols"]["paper"]["metrics"] == configured
+    assert sim["noise"]["levels"][0] == 0.0 and sim["noise"]["metrics"][0] == configured
+    # control: the runs that differ in one input have other metrics
+    assert sim["chattering"]["smc"] != configured and sim["protocols"]["symmetric"]["metrics"] != configured
+    assert sim["noise"]["metrics"][1] != configured
