@@ -19,6 +19,7 @@ import functools
 import io
 import json
 import math
+import re
 import shutil
 import tempfile
 import time
@@ -303,6 +304,13 @@ table{border-collapse:collapse;margin:.8em 0;font-size:.92em} td,th{border:1px s
 vertical-align:top;text-align:left} th{background:#f2f4f7}
 pre{background:#f7f8fa;border:1px solid #e2e5ea;padding:.7em;overflow-x:auto;font-size:.85em}
 figure{margin:1.2em 0} figure img{max-width:100%;border:1px solid #e2e5ea} figcaption{font-size:.9em;color:#414a5c}
+.math{overflow-x:auto}
+mtable.fence-square,mtable.fence-round{border-left:.07em solid;border-right:.07em solid;padding:.15em .35em;margin:0 .15em}
+mtable.fence-square{background:linear-gradient(currentColor,currentColor) 0 0/.3em .07em no-repeat,
+linear-gradient(currentColor,currentColor) 0 100%/.3em .07em no-repeat,
+linear-gradient(currentColor,currentColor) 100% 0/.3em .07em no-repeat,
+linear-gradient(currentColor,currentColor) 100% 100%/.3em .07em no-repeat}
+mtable.fence-round{border-radius:.5em/50%}
 .holds{color:#2f9e55;font-weight:600} .fails{color:#c93c3c;font-weight:600} .other{color:#8a6d1b;font-weight:600}
 """
 
@@ -664,8 +672,36 @@ def _mathml(latex: Any, display: bool = False) -> Any:
 
     from stability.mathml import to_mathml
 
-    return Markup(to_mathml(str(latex or ""), display=display))  # to_mathml escapes what it cannot render
+    return Markup(fence_matrices(to_mathml(str(latex or ""), display=display)))  # to_mathml escapes what it cannot render
 
+
+_OPEN = {"[": "square", "&#x0005B;": "square", "(": "round", "&#x00028;": "round"}
+_CLOSE = {"square": ("]", "&#x0005D;"), "round": (")", "&#x00029;")}
+_FENCED_TABLE = re.compile(
+    r"<mo[^>]*>(?P<open>\[|&#x0005B;|\(|&#x00028;)</mo>"
+    r"<mtable(?P<attrs>[^>]*)>(?P<body>(?:(?!<mtable[\s>]).)*?)</mtable>"  # innermost tables only
+    r"<mo[^>]*>(?P<close>\]|&#x0005D;|\)|&#x00029;)</mo>",
+    flags=re.S,
+)
+
+
+def fence_matrices(mathml: str) -> str:
+    """Brackets around a matrix drawn as the table's border, so that they span every row.
+
+    latex2mathml writes ``\\left[ … \\right]`` as ``<mo stretchy="true">[</mo><mtable>…``, but a
+    browser stretches an operator only with a font that has an OpenType MATH table (MathML Core);
+    without one (Debian's chromium with only DejaVu, say) the bracket stays one line tall beside a
+    three-row matrix. The bracket pair becomes the class ``fence-square`` (or ``fence-round``) of
+    the ``<mtable>``, which :data:`_CSS` draws as a left and right border with serifs; any font works.
+    """
+
+    def repl(m: re.Match[str]) -> str:
+        kind = _OPEN[m.group("open")]
+        if m.group("close") not in _CLOSE[kind]:
+            return m.group(0)  # a mismatched pair, e.g. [0, 1): left as written
+        return f'<mtable class="fence-{kind}"{m.group("attrs")}>{m.group("body")}</mtable>'
+
+    return _FENCED_TABLE.sub(repl, mathml)
 
 
 def _figure_view(fig: Figure) -> dict[str, Any]:

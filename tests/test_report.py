@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import importlib
 import json
+import math
 import os
 import re
 import shutil
@@ -153,6 +154,14 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 _PAGE_BASICS = """() => ({
     images: Array.from(document.images).map(i => i.complete && i.naturalWidth > 0),
     height: document.body.scrollHeight,
+    fences: Array.from(document.querySelectorAll('#model-matrices mtable')).map(t => {
+        const r = t.getBoundingClientRect(), cs = getComputedStyle(t);
+        return {cls: t.getAttribute('class'), top: r.top + window.scrollY, left: r.left + window.scrollX,
+                width: r.width, height: r.height, rows: t.querySelectorAll('mtr').length,
+                border: parseFloat(cs.borderLeftWidth), line: parseFloat(cs.fontSize),
+                visible: t.closest('.math').getBoundingClientRect().right + window.scrollX};
+    }),
+    scale: window.devicePixelRatio,
 })"""
 
 
@@ -160,7 +169,7 @@ _PAGE_BASICS = """() => ({
 def test_report_renders_in_a_real_browser(built, tmp_path) -> None:
     out, result = built
     shot = tmp_path / "report.png"
-    errors, seen = _browser_page(out / "report.html", shot, _PAGE_BASICS)
+    errors, seen = _browser_page(out / "report.html", shot, _PAGE_BASICS, full_page=True)
     loaded, height = seen["images"], seen["height"]
     assert errors == []
     assert len(loaded) == len(result.figures) and all(loaded)
@@ -168,8 +177,29 @@ def test_report_renders_in_a_real_browser(built, tmp_path) -> None:
     # non-blank screenshot: many distinct colours, not a single-colour page
     from PIL import Image
 
-    img = Image.open(shot).convert("RGB")
+    img = Image.open(shot).convert("L")
     assert len(img.getcolors(maxcolors=1 << 20) or []) > 50
+    # M, C, G: 3-row matrices whose brackets span every row. In the screenshot, the bracket's column
+    # (the table's left and right edge) is dark from the first row to the last; a column just outside
+    # it is not (the control: a bracket one line tall would leave most of the edge column light).
+    fences = seen["fences"]
+    assert [f["rows"] for f in fences] == [3, 3, 3] and all(f["cls"] == "fence-square" for f in fences)
+    k = seen["scale"]
+
+    def dark_share(x: float, top: float, bottom: float) -> float:
+        """Share of the rows from ``top`` to ``bottom`` (CSS px) with a dark pixel within 1 px of ``x``."""
+        rows = range(math.ceil(top * k), math.floor(bottom * k))
+        return sum(min(img.getpixel((round(x * k) + d, y)) for d in (-1, 0, 1)) < 128 for y in rows) / len(rows)
+
+    for f in fences:
+        assert f["height"] > 2.5 * f["line"] and f["border"] > 0
+        top, bottom = f["top"] + 1, f["top"] + f["height"] - 1
+        edges = [f["left"] + f["border"] / 2]
+        if f["left"] + f["width"] <= f["visible"]:  # a matrix wider than the page scrolls: its right edge is hidden
+            edges.append(f["left"] + f["width"] - f["border"] / 2)
+        for edge in edges:
+            assert dark_share(edge, top, bottom) > 0.95
+        assert dark_share(f["left"] - 4, top, bottom) < 0.2
 
 
 # --- issue 12 §3: a marginal loop gets no green ---------------------------------------------
@@ -380,8 +410,9 @@ _URDF_PAGE = """() => ({
         })"""
 
 
-def _browser_page(path: Path, shot: Path, script: str):
-    """Open ``path`` in Debian's chromium: its console errors and what ``script`` measured in the page."""
+def _browser_page(path: Path, shot: Path, script: str, *, full_page: bool = False):
+    """Open ``path`` in Debian's chromium: its console errors and what ``script`` measured in the page
+    (``shot``: a screenshot of the first screen, or of the whole page)."""
     if CHROMIUM is None:
         # CI sets STABILITY_REQUIRE_BROWSER after installing chromium: there a missing browser is a failure.
         if os.environ.get("STABILITY_REQUIRE_BROWSER"):
@@ -402,7 +433,7 @@ def _browser_page(path: Path, shot: Path, script: str):
         page.goto(path.resolve().as_uri())
         page.wait_for_load_state("load")
         seen = page.evaluate(script)
-        page.screenshot(path=str(shot), full_page=False)
+        page.screenshot(path=str(shot), full_page=full_page)
         browser.close()
     return errors, seen
 
