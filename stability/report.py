@@ -26,19 +26,16 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import matplotlib
-
-matplotlib.use("Agg")  # headless: figures are files, never windows
-
-import matplotlib.pyplot as plt
 import numpy as np
 
-from stability import outdir, spectral
-from stability.certify import Certificate, certify, intersect_intervals, margin_study_of, system_key
+from stability import outdir
 from stability.config import Config
 from stability.serialize import dumps
+
+if TYPE_CHECKING:
+    from stability.certify import Certificate
 
 __all__ = [
     "MARKER",
@@ -82,7 +79,19 @@ class ReportResult:
     content: ReportContent | None = field(default=None, repr=False)
 
 
-def _figure(fig: plt.Figure, name: str, title: str, caption: str) -> Figure:
+def _pyplot() -> Any:
+    """matplotlib's pyplot on the Agg backend, imported when a figure is drawn: the worker processes
+    import this module for their jobs and draw nothing (pyplot costs them 0.7-0.9 s)."""
+    import matplotlib
+
+    matplotlib.use("Agg")  # headless: figures are files, never windows
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _figure(fig: Any, name: str, title: str, caption: str) -> Figure:
+    plt = _pyplot()
     panels = tuple(ax.get_ylabel() for ax in fig.axes if ax.get_visible())
     png, svg = io.BytesIO(), io.BytesIO()
     # The tight box once for both files: ``bbox_inches="tight"`` lays the figure out again in each
@@ -187,6 +196,9 @@ def _check_methods(*, urdf: bool) -> dict[str, str]:
 
 def roots_figure(cert: Certificate) -> Figure:
     """Rightmost characteristic roots of every distinct part at the configured delay."""
+    from stability.certify import system_key
+
+    plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     seen: set[bytes] = set()
     for part in cert.parts:
@@ -215,6 +227,8 @@ def roots_figure(cert: Certificate) -> Figure:
 def abscissa_grid(cert: Certificate, *, points: int = 80) -> tuple[np.ndarray, list[Any]]:
     """The delays of the abscissa figure (0 to twice τ or 1.5 times the largest finite margin) and
     the distinct delayed systems of ``cert``'s parts."""
+    from stability.certify import system_key
+
     systems: dict[bytes, Any] = {}
     for part in cert.parts:
         systems.setdefault(system_key(part.system), part)
@@ -225,6 +239,8 @@ def abscissa_grid(cert: Certificate, *, points: int = 80) -> tuple[np.ndarray, l
 
 def abscissa_curve(systems: list[tuple[np.ndarray, np.ndarray]], taus: np.ndarray) -> np.ndarray:
     """Largest spectral abscissa (modulo structural zero roots) of the systems ``(A0, A1)`` at each delay."""
+    from stability import spectral
+
     curve = np.full(len(taus), -np.inf)
     for a0, a1 in systems:
         curve = np.maximum(curve, [spectral.is_stable(a0, a1, t).abscissa for t in taus])
@@ -236,6 +252,8 @@ def abscissa_figure(cert: Certificate, *, points: int = 80, curve: Any = None) -
 
     ``curve``: :func:`abscissa_curve` on :func:`abscissa_grid` of ``cert`` with the same ``points``,
     computed elsewhere (default: here)."""
+    from stability.certify import intersect_intervals, system_key
+
     taus, distinct = abscissa_grid(cert, points=points)
     tau_hi = float(taus[-1])
     if curve is None:
@@ -253,6 +271,7 @@ def abscissa_figure(cert: Certificate, *, points: int = 80, curve: Any = None) -
     intervals: list[tuple[float, float]] = [] if marginal else [(0.0, math.inf)]
     for part in systems.values():
         intervals = intersect_intervals(intervals, list(part.margin.intervals))
+    plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 3.8))
     for lo, hi in intervals:
         ax.axvspan(lo, min(hi, tau_hi), color="tab:green", alpha=0.15, lw=0)
@@ -366,6 +385,7 @@ def compute_report(cfg: Config, *, quick: bool = False, progress: Progress | Non
 
         import sympy as sp
 
+        from stability.certify import certify, margin_study_of
         from stability.model import derive_model
 
         model = step("model", 0.0, lambda: derive_model(cfg.robot))
@@ -868,6 +888,7 @@ def _joint_axes(n: int) -> tuple[Any, np.ndarray]:
     """One panel per joint: a column for up to 3 joints, two columns (row by row) beyond."""
     cols = 1 if n <= 3 else 2
     rows = math.ceil(n / cols)
+    plt = _pyplot()
     fig, axes = plt.subplots(rows, cols, figsize=(7.2 if cols == 1 else 9.6, 2.1 * rows + 0.1), sharex=True,
                              squeeze=False)
     if n % cols:
@@ -928,6 +949,7 @@ def _torque_figure(study: dict[str, Any], joints: tuple[str, ...]) -> Figure:
     t = np.asarray(s["t"])
     smc, sos = np.asarray(s["tau_smc"]), np.asarray(s["tau_sosmc"])
     n = smc.shape[1]
+    plt = _pyplot()
     fig, axes = plt.subplots(n, 2, figsize=(8.4, 2.0 * n), sharex=True, squeeze=False)
     for k in range(n):
         axes[k, 0].plot(t, smc[:, k], lw=0.6, color="tab:red")
@@ -949,6 +971,7 @@ def _torque_figure(study: dict[str, Any], joints: tuple[str, ...]) -> Figure:
 
 
 def _sync_figure(study: dict[str, Any], joints: tuple[str, ...]) -> Figure:
+    plt = _pyplot()
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.2, 5.6), sharex=True)
     lines = []
     for proto, block in study.items():
@@ -980,6 +1003,7 @@ def _sync_figure(study: dict[str, Any], joints: tuple[str, ...]) -> Figure:
 
 def _noise_figure(study: dict[str, Any], joints: tuple[str, ...]) -> Figure:
     t = np.asarray(study["series"]["t"])
+    plt = _pyplot()
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9.0, 3.6))
     for d in study["levels"]:
         eta = np.asarray(study["series"][f"{d:g}"])

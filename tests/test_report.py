@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 
 from stability.api import certify as api_certify
+from stability.certify import certify
 from stability.cli import main
 from stability.config import load_config
 from stability.report import MARKER, build_report, write_report
@@ -208,7 +209,7 @@ def test_report_renders_in_a_real_browser(built, tmp_path) -> None:
 @pytest.mark.slow
 def test_marginal_loop_gets_no_stability_interval() -> None:
     # The paper's configuration: a root at s = 0 for every τ (the common mode of z = ∫ξ).
-    cert = report_mod.certify(load_config())
+    cert = certify(load_config())
     assert any(p.margin.marginal for p in cert.parts)
     fig, data = report_mod.abscissa_figure(cert, points=12)
     assert data["intervals"] == [] and data["marginal"] is True
@@ -219,7 +220,7 @@ def test_marginal_loop_gets_no_stability_interval() -> None:
 @pytest.mark.slow
 def test_asymptotically_stable_loop_is_shaded_up_to_its_margin() -> None:
     # control: the symmetric protocol is asymptotically stable on [0, τ*) with τ* its exact margin
-    cert = report_mod.certify(load_config().with_overrides(coupling={"protocol": "symmetric"}))
+    cert = certify(load_config().with_overrides(coupling={"protocol": "symmetric"}))
     fig, data = report_mod.abscissa_figure(cert, points=12)
     assert data["marginal"] is False and data["intervals"]
     lo, hi = data["intervals"][0]
