@@ -1,7 +1,7 @@
 """``stability report`` against the report code of an earlier revision (run: ``python benchmarks/report.py``).
 
 Options: ``--baseline REV`` (default ``707a85e``, the report before the December-20 work: every
-simulation run once, the abscissa sweep and the model checks in the worker processes, one tight
+simulation run once, the abscissa sweep and the model checks in the worker processes, lazy imports in the workers, one tight
 box per figure), ``--repeat N`` rounds (default 2), ``--quick`` (the report's quick mode).
 
 The baseline is ``stability/report.py`` and ``stability/templates/`` of ``REV`` (``git show``),
@@ -115,7 +115,7 @@ def main() -> int:
         base.mkdir()
         _baseline(args.baseline, base)
         variants = {"baseline": ("_report_baseline", str(base)), "current": ("stability.report", str(ROOT))}
-        outs = {name: Path(tmp) / name for name in variants}
+        outs = {name: Path(tmp) / f"out-{name}" for name in variants}
         for name, (module, path) in variants.items():  # warm the on-disk cache for both (untimed)
             _run(module, path, outs[name], args.quick)
         _same_results(outs["baseline"], outs["current"])
