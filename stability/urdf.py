@@ -555,8 +555,9 @@ def derive_urdf(chain: Chain, gravity: float = 9.81) -> UrdfSymbolic:
     bias :math:`C\dot q + G = \mathrm{RNEA}(q, \dot q, 0)`, :math:`G = \mathrm{RNEA}(q, 0, 0)` and
     :math:`M` by the composite-rigid-body algorithm (:func:`_crba`; the same matrix as
     :math:`\partial\,\mathrm{RNEA}(q, 0, \ddot q)/\partial\ddot q` without gravity, which was
-    built before: 538 operations for UR5 against 336). :math:`C` is the Christoffel matrix of this :math:`M` (CasADi derivatives of :math:`M\dot q`); only the model
-    command and the skew-symmetry check use it, the simulator uses the RNEA vectors. Sympy's
+    built before: 538 operations for UR5 against 336). :math:`C` is the Christoffel matrix of
+    this :math:`M` (CasADi derivatives of :math:`M\dot q`); only the model command and the
+    skew-symmetry check use it, the simulator uses M and the RNEA vectors. Sympy's
     automatic distribution of floats over sums made a symbolic derivation take minutes for three
     random joints.
     """
