@@ -875,8 +875,11 @@ def h_max_table(
 
     ``systems``: pairs ``(A, B)`` (the parts of a loop; the loop's value is the minimum over parts, as
     every part must hold). For a numeric rate the better of the bounded-rate and any-rate functionals
-    counts (both are valid certificates there). Returns ``{"constant_exact": …, "myshkis_yorke": …,
-    "time_varying": [{method, order, rate, tau_max}, …]}``: the constant-delay exact margin (no
+    counts (both are valid certificates there): each is searched alone, the any-rate one once per part
+    and order for all rates, and a part's value is the larger of the two. Returns
+    ``{"constant_exact": …, "myshkis_yorke": …, "time_varying": [{method, order, rate, tau_max,
+    tau_max_bounded}, …]}`` (``tau_max_bounded``: the bounded-rate functional alone, ``None`` for
+    ``rate = "any"``): the constant-delay exact margin (no
     time-varying certificate may reach it) and the 3/2 bound :math:`1.5/a` of the fastest scalar mode
     (``None`` if no part has one; it binds only for ``rate = "any"``).
     This is the data of the report's "time-varying delay" section.
@@ -893,21 +896,39 @@ def h_max_table(
             my = min(my, myshkis_yorke_bound(k))
     rows = []
     for order in orders:
+        # the any-rate functional is valid for every rate: its search runs once per part and order and
+        # serves every numeric rate (before, each numeric rate's search re-solved it at its own probes)
+        any_rate: dict[int, float] = {}
+
+        def any_tau(p: int, a: np.ndarray, b: np.ndarray, order: int = order) -> float:
+            if p not in any_rate:
+                upper = exact if not math.isfinite(my) else min(exact, my)
+                # upper <= τ_min: a constant delay of the range is not stable, no certificate exists (see below)
+                any_rate[p] = 0.0 if upper <= tau_min else max_time_varying_tau(
+                    a, b, tau_min=tau_min, rate=ANY, order=order, rcc=rcc, functional="any", epsilon=epsilon,
+                    tol=tol, upper=upper if math.isfinite(upper) else None).tau_max
+            return any_rate[p]
+
         for rate in rates:
             rate_v = parse_rate("rate", rate)
-            best = math.inf
-            for a, b in delayed:
-                upper = exact if rate_v != ANY or not math.isfinite(my) else min(exact, my)
-                if upper <= tau_min:
+            best = bounded = math.inf
+            for p, (a, b) in enumerate(delayed):
+                h_any = any_tau(p, a, b)
+                if rate_v == ANY:
+                    best = min(best, h_any)
+                    continue
+                if exact <= tau_min:
                     # some constant delay in [τ_min, τ_min] is already not stable (e.g. the paper's zero
                     # root at every τ): it is an admissible τ(t), so no certificate exists; nothing to search
-                    best = 0.0
+                    best = bounded = 0.0
                     break
-                s = max_time_varying_tau(a, b, tau_min=tau_min, rate=rate_v, order=order, rcc=rcc, epsilon=epsilon,
-                                         tol=tol, upper=upper if math.isfinite(upper) else None)
-                best = min(best, s.tau_max)
+                s = max_time_varying_tau(a, b, tau_min=tau_min, rate=rate_v, order=order, rcc=rcc,
+                                         functional="bounded", epsilon=epsilon, tol=tol,
+                                         upper=exact if math.isfinite(exact) else None)
+                bounded = min(bounded, s.tau_max)
+                best = min(best, max(s.tau_max, h_any))  # the better functional of this part counts
             rows.append({"method": TV_METHODS.get(order, "bessel-legendre"), "order": order, "rate": rate_v,
-                         "tau_max": best})
+                         "tau_max": best, "tau_max_bounded": None if rate_v == ANY else bounded})
     return {
         "constant_exact": exact,
         "myshkis_yorke": my if math.isfinite(my) else None,

@@ -204,10 +204,17 @@ def test_h_max_is_below_the_exact_margin_and_non_increasing_in_the_rate():
     table = delays.h_max_table([(BENCH_A, BENCH_B)], [0.1, 0.5, 0.8, "any"], orders=(0, 1), tol=2e-3)
     assert table["constant_exact"] == pytest.approx(BENCH_EXACT, abs=1e-5)
     for order in (0, 1):
-        vals = [r["tau_max"] for r in table["time_varying"] if r["order"] == order]
+        rows = [r for r in table["time_varying"] if r["order"] == order]
+        vals = [r["tau_max"] for r in rows]
         assert all(0 < v < BENCH_EXACT for v in vals)
-        # nothing in the search enforces monotonicity: it follows from nested vertex boxes
+        # a numeric rate's value is the better of two separate searches, so it is >= the any-rate one by
+        # construction; the bounded-rate functional alone carries the property: nothing in its search
+        # enforces monotonicity, it follows from nested vertex boxes
         assert all(a >= b - 2e-3 for a, b in itertools.pairwise(vals)), vals
+        bounded = [r["tau_max_bounded"] for r in rows if r["rate"] != "any"]
+        assert len(bounded) == 3 and all(0 < v < BENCH_EXACT for v in bounded)
+        assert all(a >= b - 2e-3 for a, b in itertools.pairwise(bounded)), bounded
+        assert all(r["tau_max"] >= r["tau_max_bounded"] for r in rows if r["rate"] != "any")
     jensen = [r["tau_max"] for r in table["time_varying"] if r["order"] == 0]
     # Jensen + Park RCC baselines 3.658 / 2.337 / 1.934 / 1.868; the extended RCC is at least as good
     for got, base in zip(jensen, (3.658, 2.337, 1.934, 1.868), strict=True):
