@@ -27,7 +27,8 @@ rescheduling); a batch is the unit that is lost and retried.
 
 Batch rule (:func:`make_batches`): points are ordered so that the delay ``coupling.tau`` varies
 fastest, so consecutive points share every delay-independent result (exact delay margin, largest
-certified delay), which a batch computes once (:func:`stability.certify.certify`'s ``reuse``).
+certified delay), which a batch computes once (:func:`stability.certify.certify`'s ``reuse``);
+in process, a line cut into several batches computes them once for all its batches.
 The batch size is :math:`b = \min(256, \max(1, \lceil P / (4W) \rceil))` for :math:`P` points on
 :math:`W` workers (``W = 1`` in process): about four batches per worker for load balance, so per
 task overhead (~ms) is negligible against a batch (≥ tens of ms per point), and a dead worker costs
@@ -87,6 +88,8 @@ SIMULATE_COLUMNS = (
 TIMING_COLUMN = "seconds"
 MAX_BATCH = 256
 MAX_POINTS = 1_000_000
+#: Seconds to wait for a ``--scheduler`` to answer before refusing it.
+SCHEDULER_TIMEOUT = 10.0
 TAU = "coupling.tau"
 
 _GRID = re.compile(r"^(?P<key>[^=]+)=(?P<start>[^:]+):(?P<stop>[^:]+):(?P<n>[^:]+)$")
@@ -311,9 +314,13 @@ _TASK_ROW: dict[str, Callable[[Config, dict[Any, Any]], dict[str, Any]]] = {
 
 
 def _evaluate(
-    spec: SweepSpec, indices: Sequence[int], on_row: Callable[[dict[str, Any]], None] | None = None
+    spec: SweepSpec,
+    indices: Sequence[int],
+    on_row: Callable[[dict[str, Any]], None] | None = None,
+    reuse: dict[Any, Any] | None = None,
 ) -> list[dict[str, Any]]:
-    reuse: dict[Any, Any] = {}  # one per batch: what depends only on the delay-free part of a point
+    if reuse is None:
+        reuse = {}  # one per batch: what depends only on the delay-free part of a point
     rows = []
     for i in indices:
         t0 = time.perf_counter()
@@ -333,12 +340,8 @@ def evaluate_batch(payload: dict[str, Any], indices: list[int]) -> list[dict[str
     return _evaluate(SweepSpec.from_payload(payload), indices)
 
 
-def make_batches(spec: SweepSpec, workers: int, indices: Sequence[int] | None = None) -> list[list[int]]:
-    """The batch rule of the module docstring, over ``indices`` (default: every point)."""
-    todo = list(range(spec.size)) if indices is None else list(indices)
-    if not todo:
-        return []
-    size = min(MAX_BATCH, max(1, math.ceil(len(todo) / (4 * max(1, workers)))))
+def _line_of(spec: SweepSpec) -> Callable[[int], tuple[int, ...]]:
+    """Point index -> its line: the grid indices of every axis but the delay (equal delay-free part)."""
     tau_axes = [k for k, a in enumerate(spec.axes) if str(a.key) == TAU]
     dims = tuple(a.n for a in spec.axes)
 
@@ -346,6 +349,16 @@ def make_batches(spec: SweepSpec, workers: int, indices: Sequence[int] | None = 
         idx = np.unravel_index(i, dims)
         return tuple(int(v) for k, v in enumerate(idx) if k not in tau_axes)
 
+    return line_of
+
+
+def make_batches(spec: SweepSpec, workers: int, indices: Sequence[int] | None = None) -> list[list[int]]:
+    """The batch rule of the module docstring, over ``indices`` (default: every point)."""
+    todo = list(range(spec.size)) if indices is None else list(indices)
+    if not todo:
+        return []
+    size = min(MAX_BATCH, max(1, math.ceil(len(todo) / (4 * max(1, workers)))))
+    line_of = _line_of(spec)
     lines: dict[tuple[int, ...], list[int]] = {}
     for i in todo:
         lines.setdefault(line_of(i), []).append(i)
@@ -465,7 +478,7 @@ def _client(workers: int | None, scheduler: str | None) -> Iterator[tuple[Any, s
     if scheduler is not None:
         _check_engine(None, scheduler)
         try:
-            client = Client(scheduler, timeout=10)
+            client = Client(scheduler, timeout=SCHEDULER_TIMEOUT)
         except (OSError, TimeoutError) as exc:
             raise ConfigError(f"--scheduler: cannot reach a Dask scheduler at {scheduler} ({exc})") from None
         try:
@@ -536,8 +549,18 @@ def run_sweep(
     try:
         if workers is None and scheduler is None:
             batches = make_batches(spec, 1, todo)
+            # In process a line cut into several batches keeps its delay-independent results (exact
+            # margin, τ_max search) from one batch to the next instead of computing them per piece;
+            # they are dropped when a batch shares no line with the one before (memory stays bounded).
+            line_of = _line_of(spec)
+            reuse: dict[Any, Any] = {}
+            before: set[tuple[int, ...]] = set()
             for b in batches:
-                _evaluate(spec, b, on_row=lambda r: finished([r]))
+                lines = {line_of(i) for i in b}
+                if not lines & before:
+                    reuse = {}
+                before = lines
+                _evaluate(spec, b, on_row=lambda r: finished([r]), reuse=reuse)
         else:
             with _client(workers, scheduler) as (client, engine):
                 if scheduler is not None:
