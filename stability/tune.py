@@ -121,12 +121,20 @@ def _parts(cfg: Config) -> list[tuple[str, Any]]:
     return list(seen.values())
 
 
-def _exact_rate(cfg: Config, tau: float) -> tuple[float, str, complex, list[float]]:
+def _exact_rate(
+    cfg: Config, tau: float, cache: dict[Any, Any] | None = None
+) -> tuple[float, str, complex, list[float]]:
+    """Exact rate of the delayed subsystem (minimum over parts); ``cache``: roots per part, kept across calls."""
     from stability import spectral
+    from stability.certify import system_key
 
     rates, worst, label, root = [], math.inf, "", complex("nan")
+    cache = {} if cache is None else cache
     for lab, s in _parts(cfg):
-        at = spectral.is_stable(s.A0, s.A1, tau)
+        key = system_key(s)
+        if key not in cache:  # a part the varied key does not move (e.g. a delay-free one) is solved once
+            cache[key] = spectral.is_stable(s.A0, s.A1, tau)
+        at = cache[key]
         r = 0.0 if at.zero_root_multiplicity or at.verdict == "marginal" else -at.abscissa
         rates.append(r)
         if r < worst:
@@ -166,32 +174,89 @@ def certified_decay_rate(
     return None if res.alpha is None else float(res.alpha)
 
 
+def _certified_at(A: np.ndarray, B: np.ndarray, tau: float, alpha: float, *, method: str, order: int | None,
+                  epsilon: float) -> bool:
+    """One LMI: does ``method`` certify the decay rate ``alpha`` of one part (α-transformed system, NumPy re-check)?"""
+    from stability import lmi
+    from stability.decay import transformed_system
+
+    aa, bb = transformed_system(A, B, tau, alpha)
+    return lmi.certify_lmi(aa, bb, tau, method=method, order=order, epsilon=epsilon).certified
+
+
 def _certified_rate(cfg: Config, tau: float, cache: dict[Any, Any]) -> DecayRate:
+    """Exact and certified rate of the delayed subsystem: the minimum over its distinct parts.
+
+    Only the minimum is wanted, so the parts are not all searched. A part met in an earlier
+    evaluation (``cache``) is searched once and its rate kept. Of the new parts, the one that limited
+    the last evaluation (else the one of lowest exact rate) is searched first, and every other is then
+    asked once whether it certifies the running minimum α: if it does, its own rate is at least α and
+    the minimum stays α (its entry records ``certified_at_least``); if not, it is searched and the
+    minimum moves down to its rate. Every value is a certificate of the LMI engine with its NumPy
+    re-check.
+    """
     from stability import spectral
     from stability.certify import system_key
 
     meth = cfg.certify.method
     ordr = cfg.certify.order if meth == "bessel-legendre" else None
+    eps = cfg.certify.epsilon
+    parts = _parts(cfg)
+    whole = ("rate", tuple(system_key(s) for _, s in parts), tau, meth, ordr, eps)
+    if whole in cache:
+        return cache[whole]
     rates: list[dict[str, Any]] = []
-    for label, s in _parts(cfg):
-        key = (system_key(s), tau, meth, ordr, cfg.certify.epsilon)
-        if key not in cache:
+    recurring = []  # parts met in an earlier evaluation (e.g. delay-free ones the varied key does not move)
+    for i, (label, s) in enumerate(parts):
+        key = ("exact", system_key(s), tau)
+        if key in cache:
+            recurring.append(i)
+        else:
             at = spectral.is_stable(s.A0, s.A1, tau)
             exact = 0.0 if at.zero_root_multiplicity or at.verdict == "marginal" else -at.abscissa
-            cert = None
-            if exact > 0:
-                cert = certified_decay_rate(s.A0, s.A1, tau, method=meth, order=ordr, epsilon=cfg.certify.epsilon,
-                                            upper=exact)
-            cache[key] = {"label": label, "exact": exact, "certified": cert, "rightmost": at.rightmost}
-        rates.append({**cache[key], "label": label})
+            cache[key] = {"exact": exact, "rightmost": at.rightmost}
+        rates.append({"label": label, **cache[key], "certified": None, "searched": False})
+
+    def search(r: dict[str, Any], s: Any) -> float | None:
+        key = ("search", system_key(s), tau, meth, ordr, eps)
+        if key not in cache:
+            cache[key] = None if r["exact"] <= 0 else certified_decay_rate(
+                s.A0, s.A1, tau, method=meth, order=ordr, epsilon=eps, upper=r["exact"])
+        r["searched"] = True
+        return cache[key]
+
+    systems = [s for _, s in parts]
+    hint = cache.get("limiting label")
+    # a recurring part is searched once and its rate kept for every later evaluation; a new one is first
+    # only asked whether it certifies the running minimum
+    rest = sorted((i for i in range(len(parts)) if i not in recurring),
+                  key=lambda i: (rates[i]["label"] != hint, rates[i]["exact"]))
+    floor: float | None = None
+    certified: float | None = math.inf
+    for i in [*recurring, *rest]:
+        r, s = rates[i], systems[i]
+        ask = i not in recurring and floor is not None and floor <= r["exact"]
+        if ask and _certified_at(s.A0, s.A1, tau, floor, method=meth, order=ordr, epsilon=eps):
+            r["certified"], r["certified_at_least"] = floor, True
+            continue
+        c = search(r, s)
+        r["certified"] = c
+        if c is None:
+            certified = None
+            break
+        if floor is None or c < floor:
+            floor = c
+            cache["limiting label"] = r["label"]
+    if certified is not None:
+        certified = floor
     worst = min(rates, key=lambda r: r["exact"])
-    certs = [r["certified"] for r in rates]
-    certified = None if any(c is None for c in certs) else min(certs)
     if certified is not None and certified > worst["exact"] * (1 + 1e-9):  # pragma: no cover - a referee check
         raise ComputationError(
             f"CONTRADICTION: certified decay rate {certified:.6g} exceeds the exact rate {worst['exact']:.6g}"
         )
-    return DecayRate(worst["exact"], certified, worst["label"], complex(worst["rightmost"]), tuple(rates))
+    out = DecayRate(worst["exact"], certified, worst["label"], complex(worst["rightmost"]), tuple(rates))
+    cache[whole] = out
+    return out
 
 
 def sliding_rates(mu: Sequence[float]) -> tuple[float, ...]:
@@ -283,9 +348,11 @@ def tune(cfg: Config, tau: float, axes: Sequence[VaryAxis], *, progress: Any = N
     d = len(axes)
     counts = {"exact": 0, "certified": 0}
 
+    roots: dict[Any, Any] = {}
+
     def exact_obj(u: np.ndarray) -> float:
         counts["exact"] += 1
-        return -_exact_rate(at(_to_box(u, axes)), tau)[0]
+        return -_exact_rate(at(_to_box(u, axes)), tau, roots)[0]
 
     notify("exact rate over the box")
     per = {1: 41, 2: 17, 3: 7}.get(d, max(2, int(400 ** (1 / d))))
