@@ -35,6 +35,13 @@ def cfg():
     return load_config()
 
 
+@pytest.fixture(scope="module")
+def shared(cfg):
+    """The paper's loop with one sliding slope on every joint: the joints' delayed systems are then one
+    system, solved once (the distinct-part rule), where a test's property does not need them to differ."""
+    return cfg.with_overrides(controller={"lambda": [2.25, 2.25, 2.25]})
+
+
 def test_symmetric_protocol_certified_with_closed_form_margin(cfg) -> None:
     cert = certify(cfg, protocol="symmetric")
     assert cert.verdict == CERTIFIED
@@ -71,8 +78,10 @@ def test_paper_protocols_have_a_structural_zero_root(cfg, protocol: str) -> None
 
 
 @pytest.mark.slow
-def test_routes_agree_on_a_small_network(cfg) -> None:
-    small = cfg.with_overrides(network={"graph": "ring", "robots": 4})
+def test_routes_agree_on_a_small_network(shared) -> None:
+    """Modes and the whole network give the same exact margin and the whole network no larger τ_max
+    (with one slope on every joint the three joints are one system: one LMI per route, not three)."""
+    small = shared.with_overrides(network={"graph": "ring", "robots": 4})
     a = certify(small, protocol="symmetric", route="modes", method="wirtinger")
     b = certify(small, protocol="symmetric", route="monolithic", method="wirtinger")
     assert a.verdict == b.verdict == CERTIFIED
@@ -97,8 +106,11 @@ def test_irregular_graph_goes_monolithic(cfg) -> None:
 
 
 @pytest.mark.slow  # the lying LMI makes every τ_max search grow to its limit (~70 solves with retries): ~10 s
-def test_lmi_contradicted_by_exact_roots_is_inconclusive(cfg, monkeypatch) -> None:
-    """A (faulty) LMI layer that certifies an unstable system must not produce a certificate."""
+def test_lmi_contradicted_by_exact_roots_is_inconclusive(shared, monkeypatch) -> None:
+    """A (faulty) LMI layer that certifies an unstable system must not produce a certificate.
+
+    On the one-slope loop (``shared``): τ = 0.8 is beyond the exact margin π/(6 λ0) = 0.654 as for the
+    paper's slopes, and one lying τ_max search runs instead of three (one per distinct joint)."""
     real = lmi.certify_lmi
 
     def lying(*args, **kwargs):
@@ -106,7 +118,7 @@ def test_lmi_contradicted_by_exact_roots_is_inconclusive(cfg, monkeypatch) -> No
         return lmi.LMIResult(**{**res.__dict__, "verdict": CERTIFIED, "reason": "forced"})
 
     monkeypatch.setattr(lmi, "certify_lmi", lying)
-    cert = certify(cfg, protocol="symmetric", tau=0.8)
+    cert = certify(shared, protocol="symmetric", tau=0.8)
     assert cert.verdict == INCONCLUSIVE
     assert "CONTRADICTION" in cert.reason
 
@@ -142,8 +154,11 @@ def test_polytope_route_agrees_with_per_mode(cfg) -> None:
     assert a.tau_max_lmi >= 0.9 * b.tau_max_lmi  # measured ≈ equal: the cover splits until it fits
 
 
-def test_failed_exact_analysis_gives_inconclusive_not_a_crash(cfg, monkeypatch) -> None:
-    """A root computation that fails decides nothing: no certificate, and the reason says why."""
+def test_failed_exact_analysis_gives_inconclusive_not_a_crash(shared, monkeypatch) -> None:
+    """A root computation that fails decides nothing: no certificate, and the reason says why.
+
+    On the one-slope loop: with no exact margin to start from, each distinct delayed part's τ_max
+    search runs unbounded; one part instead of three."""
     from stability import spectral
     from stability.exceptions import ComputationError
 
@@ -151,7 +166,7 @@ def test_failed_exact_analysis_gives_inconclusive_not_a_crash(cfg, monkeypatch) 
         raise ComputationError("collocation did not converge (test)")
 
     monkeypatch.setattr(spectral, "delay_margin", failing)
-    cert = certify(cfg, protocol="symmetric")
+    cert = certify(shared, protocol="symmetric")
     assert cert.verdict == INCONCLUSIVE
     assert "collocation did not converge (test)" in cert.reason
     cert.to_dict()  # the evidence still serialises

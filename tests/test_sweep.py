@@ -22,6 +22,11 @@ from stability.exceptions import ConfigError
 from stability.sweep import GridAxis, SweepInterrupted, SweepSpec, make_batches, run_sweep, sweep_to_directory
 
 SYM = load_config().with_overrides(coupling={"protocol": "symmetric"})
+#: The same network with one sliding slope on every joint: the three joints' delayed modes are then one
+#: system, which certify solves once per point (the distinct-part rule), so a point costs about a third.
+#: Used where the property does not depend on the joints differing (engines, directories, charts,
+#: boundaries); the exact answers are those of SYM (they depend on λ0 and the graph only).
+SYM_SHARED = SYM.with_overrides(controller={"lambda": [2.25, 2.25, 2.25]})
 
 
 def _no_timing(csv_text: str) -> list[str]:
@@ -95,13 +100,15 @@ def test_bad_value_goes_through_config_validation() -> None:
         (["--grid", "coupling.tau=0:1:3", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "--scheduler"),
         (["--grid", "coupling.tau=0:1:3", "--scheduler", "not an address"], "--scheduler"),
         (["--grid", "coupling.tau=0:1:3", "--resume"], "--resume"),
-        pytest.param(["--grid", "coupling.tau=0:1:3", "--scheduler", "tcp://127.0.0.1:9"], "--scheduler",
-                     marks=pytest.mark.slow),  # waits out the 10 s connection timeout
+        # waits out the connection timeout (10 s; 1 s here, the same refusal)
+        (["--grid", "coupling.tau=0:1:3", "--scheduler", "tcp://127.0.0.1:9"], "--scheduler"),
     ],
     ids=["no-n", "unknown-key", "bad-value", "twice", "twice-index", "task", "metric-not-simulate", "metric-unknown",
          "workers-zero", "workers-and-scheduler", "scheduler-address", "resume-nothing", "scheduler-unreachable"],
 )
-def test_cli_bad_input(argv: list[str], expected: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_cli_bad_input(argv: list[str], expected: str, tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                       monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(sw, "SCHEDULER_TIMEOUT", 1.0)
     code = main(["sweep", *argv, "-o", str(tmp_path / "out")])
     _one_line_error(code, capsys.readouterr().err, expected)
     assert not list(tmp_path.iterdir())  # neither the directory nor a journal beside it
@@ -173,12 +180,12 @@ def test_batch_rule_keeps_delay_lines_together_and_covers_every_point() -> None:
 
 
 def _small_margin_spec(n: int = 5) -> SweepSpec:
-    return SweepSpec(SYM, (GridAxis.parse(f"coupling.tau=0.1:0.9:{n}"),), "margin")
+    return SweepSpec(SYM_SHARED, (GridAxis.parse(f"coupling.tau=0.1:0.9:{n}"),), "margin")
 
 
 @pytest.mark.slow
 def test_two_key_directory_has_chart_and_exact_boundary(tmp_path: Path) -> None:
-    spec = SweepSpec(SYM, (GridAxis.parse("coupling.tau=0.1:0.9:4"), GridAxis.parse("coupling.lambda0=0.4:1.2:3")), "margin")
+    spec = SweepSpec(SYM_SHARED, (GridAxis.parse("coupling.tau=0.1:0.9:4"), GridAxis.parse("coupling.lambda0=0.4:1.2:3")), "margin")
     out = tmp_path / "chart"
     result = sweep_to_directory(spec, out)
     assert {p.name for p in out.iterdir()} >= {"sweep.csv", "sweep.json", "chart.png", "chart.svg", ".stability-report"}
@@ -246,7 +253,7 @@ def test_cli_sweep_json_summary(tmp_path: Path, capsys: pytest.CaptureFixture[st
 
 
 def _dask_spec(n: int = 6) -> SweepSpec:
-    return SweepSpec(SYM, (GridAxis.parse(f"coupling.tau=0.05:1.1:{n}"), GridAxis.parse("coupling.lambda0=0.3:1.5:3")), "margin")
+    return SweepSpec(SYM_SHARED, (GridAxis.parse(f"coupling.tau=0.05:1.1:{n}"), GridAxis.parse("coupling.lambda0=0.3:1.5:3")), "margin")
 
 
 @pytest.fixture(scope="module")
@@ -322,10 +329,15 @@ def test_simulate_task_seeds(tmp_path: Path) -> None:
 
 @pytest.mark.slow
 def test_report_chart_from_config_key() -> None:
+    """``[report] chart`` gives the report's 10 × 10 certify chart with the exact τ-decomposition boundary.
+
+    On SYM_SHARED: the grid, the boundary τ = π / (6 λ0) and every assertion are those of SYM (the
+    boundary depends on λ0 and the graph only), at a third of the LMI solves and root computations.
+    """
     from stability.chart import report_chart
     from stability.config import parse_config
 
-    raw = SYM.to_dict()
+    raw = SYM_SHARED.to_dict()
     raw["report"] = {"chart": {"x": "coupling.tau", "y": "coupling.lambda0"}}
     cfg = parse_config(raw)
     assert cfg.report.chart == ("coupling.tau", "coupling.lambda0")
@@ -344,10 +356,16 @@ def test_report_chart_from_config_key() -> None:
 
 @pytest.mark.slow
 def test_bisection_boundary_when_tau_is_not_a_key() -> None:
+    """Bisection along grid edges locates λ0 · weight = π / 1.2 to spacing / 2^11.
+
+    On SYM_SHARED: the curve depends on λ0 · weight only, and each of the 36 points (every one its
+    own delay-independent study, τ not being a key) and each bisection step solves one delayed
+    system instead of three.
+    """
     from stability.chart import exact_boundary
 
     # a = 3 * lambda0 * weight; stable iff a tau < pi/2 (tau = 0.2): lambda0 * weight < pi / 1.2
-    spec = SweepSpec(SYM, (GridAxis.parse("coupling.lambda0=0.5:3:6"), GridAxis.parse("network.weight=0.5:3:6")), "margin")
+    spec = SweepSpec(SYM_SHARED, (GridAxis.parse("coupling.lambda0=0.5:3:6"), GridAxis.parse("network.weight=0.5:3:6")), "margin")
     result = run_sweep(spec)
     b = exact_boundary(result)
     assert b["method"] == "bisection along grid edges" and len(b["points"]) >= 5
