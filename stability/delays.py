@@ -549,7 +549,8 @@ SAMPLED_METHOD = "sampled (Fridman 2010 refined input delay)"
 
 
 def certify_sampled(
-    A: Any, B: Any, period: float, *, tau_min: float = 0.0, tau_max: float = 0.0, order: int = 2, epsilon: float = 1e-6
+    A: Any, B: Any, period: float, *, tau_min: float = 0.0, tau_max: float = 0.0, order: int = 2, epsilon: float = 1e-6,
+    margin: Any = None,
 ) -> lmi.LMIResult:
     r"""LK certificate of sampled communication :math:`\dot x = Ax + Bx(s_k)` for every sampling interval ``≤ period``.
 
@@ -558,6 +559,11 @@ def certify_sampled(
     :math:`[\tau_{\min}, \tau_{\max}]` (or if that fails) the held packet is at most
     :math:`T + \tau_{\max}` old and at least :math:`\tau_{\min}`: the any-rate time-varying certificate of
     that interval (:func:`certify_time_varying`) covers every such sawtooth, conservatively.
+
+    That any-rate fallback covers the constant delays of its interval too, so where the exact
+    constant-delay analysis (``margin``: a :class:`~stability.spectral.DelayMargin` of ``(A, B)``,
+    computed if needed and not given) finds one of them not stable, no certificate of it exists: it
+    is not solved, and the zero-latency functional's (failed) result is returned, with that reason.
     """
     from stability import compiled_template as ct
     from stability import lmi
@@ -574,6 +580,14 @@ def certify_sampled(
         )
         if first.certified:
             return first
+        from stability import spectral
+
+        dm = margin if margin is not None else spectral.delay_margin(a, b)
+        _, bad = constant_delays_referee(a, b, model.tau_min, T + model.tau_max, margin=dm)
+        if bad is not None:
+            return lmi.LMIResult(**{**first.__dict__, "reason": (
+                f"{first.reason}; the any-rate fallback over [{model.tau_min:g}, {T + model.tau_max:g}] was not "
+                f"solved: the constant delay τ = {bad:.6g} in it is not stable (exact), so no certificate of it exists")})
     second = certify_time_varying(
         a, b, T + model.tau_max, tau_min=model.tau_min, rate=ANY, order=order, epsilon=epsilon
     )
@@ -594,8 +608,12 @@ def max_sampled_period(
     a = as_matrix("A", A, square=True)
     b = as_matrix("B", B, shape=a.shape)
 
+    from stability import spectral
+
+    margin = spectral.delay_margin(a, b)  # once for every probe (certify_sampled's fallback rule)
+
     def run(T: float) -> lmi.LMIResult:
-        return certify_sampled(a, b, T, tau_min=tau_min, tau_max=tau_max, order=order, epsilon=epsilon)
+        return certify_sampled(a, b, T, tau_min=tau_min, tau_max=tau_max, order=order, epsilon=epsilon, margin=margin)
 
     tau0 = 1.0 / (1.0 + np.linalg.norm(a, 2) + np.linalg.norm(b, 2))
     return lmi.search_tau(run, tau0, tol=tol, upper=upper)
