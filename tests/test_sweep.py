@@ -358,14 +358,17 @@ def test_report_chart_from_config_key() -> None:
 def test_bisection_boundary_when_tau_is_not_a_key() -> None:
     """Bisection along grid edges locates λ0 · weight = π / 1.2 to spacing / 2^11.
 
-    On SYM_SHARED: the curve depends on λ0 · weight only, and each of the 36 points (every one its
-    own delay-independent study, τ not being a key) and each bisection step solves one delayed
-    system instead of three.
+    On SYM_SHARED: the curve depends on λ0 · weight only, and each of the 36 points and each
+    bisection step solves one delayed system instead of three. τ not being a key, every point is its
+    own line, so the margin task's largest-certified-delay search runs at every point; the
+    delay-independent functional makes that one LMI solve (its ``tau_max_lmi`` is 0 here). Neither
+    the LMI nor its column enters the bisection, which uses the exact roots (``abscissa``) only.
     """
     from stability.chart import exact_boundary
 
     # a = 3 * lambda0 * weight; stable iff a tau < pi/2 (tau = 0.2): lambda0 * weight < pi / 1.2
-    spec = SweepSpec(SYM_SHARED, (GridAxis.parse("coupling.lambda0=0.5:3:6"), GridAxis.parse("network.weight=0.5:3:6")), "margin")
+    cfg = SYM_SHARED.with_overrides(certify={"method": "delay-independent"})
+    spec = SweepSpec(cfg, (GridAxis.parse("coupling.lambda0=0.5:3:6"), GridAxis.parse("network.weight=0.5:3:6")), "margin")
     result = run_sweep(spec)
     b = exact_boundary(result)
     assert b["method"] == "bisection along grid edges" and len(b["points"]) >= 5
