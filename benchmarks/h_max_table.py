@@ -1,4 +1,6 @@
-"""Speed of :func:`stability.delays.h_max_table` against the per-probe "auto" search it replaced (run: ``python benchmarks/h_max_table.py``).
+"""Speed of :func:`stability.delays.h_max_table` against the per-probe "auto" search it replaced.
+
+Run: ``python benchmarks/h_max_table.py``.
 
 Baseline, reproduced here and run in the same process: for every numeric rate, one τ_max search with
 ``functional="auto"`` (at each probe the bounded-rate LMI, then the any-rate LMI where it fails),

@@ -1,4 +1,6 @@
-"""Speed of :func:`stability.delays.max_sampled_period` with the exact skip of futile any-rate fallbacks (run: ``python benchmarks/sampled_period.py``).
+"""Speed of :func:`stability.delays.max_sampled_period` with the exact skip of futile any-rate fallbacks.
+
+Run: ``python benchmarks/sampled_period.py``.
 
 Baseline, reproduced here and run in the same process: at every probed period T where Fridman's
 zero-latency functional fails, the any-rate time-varying LMI over [0, T] (order 2, window halved) is

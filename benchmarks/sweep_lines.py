@@ -1,4 +1,6 @@
-"""In-process sweep: a delay line cut into batches computes its delay-independent results once (run: ``python benchmarks/sweep_lines.py``).
+"""In-process sweep: a delay line cut into batches computes its delay-independent results once.
+
+Run: ``python benchmarks/sweep_lines.py``.
 
 Baseline, in the same process: the same batches each with a fresh ``reuse`` dict (the behaviour
 before the change: every piece of a line repeated the exact margin and the τ_max search). The rows
@@ -16,7 +18,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from stability.config import load_config
 from stability.sweep import TIMING_COLUMN, GridAxis, SweepSpec, _evaluate, make_batches, run_sweep
-
 
 REPEATS = 3
 

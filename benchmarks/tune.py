@@ -1,4 +1,6 @@
-"""Speed of ``stability tune`` with the certified minimum over parts against searching every part (run: ``python benchmarks/tune.py``).
+"""Speed of ``stability tune`` with the certified minimum over parts against searching every part.
+
+Run: ``python benchmarks/tune.py``.
 
 Baseline, reproduced here and swapped in for ``tune._certified_rate`` and ``tune._exact_rate`` in the
 same process: every distinct part of the delayed subsystem gets its own certified-decay search at

@@ -913,25 +913,25 @@ def h_max_table(
         for k in scalar_delay_modes(a, b):
             my = min(my, myshkis_yorke_bound(k))
     rows = []
+    # the any-rate functional is valid for every rate: its search runs once per part and order and serves
+    # every numeric rate (before, each numeric rate's search re-solved it at its own probes)
+    any_rate: dict[tuple[int, int], float] = {}
+
+    def any_tau(p: int, a: np.ndarray, b: np.ndarray, order: int) -> float:
+        if (order, p) not in any_rate:
+            upper = exact if not math.isfinite(my) else min(exact, my)
+            # upper <= τ_min: a constant delay of the range is not stable, no certificate exists (see below)
+            any_rate[order, p] = 0.0 if upper <= tau_min else max_time_varying_tau(
+                a, b, tau_min=tau_min, rate=ANY, order=order, rcc=rcc, functional="any", epsilon=epsilon,
+                tol=tol, upper=upper if math.isfinite(upper) else None).tau_max
+        return any_rate[order, p]
+
     for order in orders:
-        # the any-rate functional is valid for every rate: its search runs once per part and order and
-        # serves every numeric rate (before, each numeric rate's search re-solved it at its own probes)
-        any_rate: dict[int, float] = {}
-
-        def any_tau(p: int, a: np.ndarray, b: np.ndarray, order: int = order) -> float:
-            if p not in any_rate:
-                upper = exact if not math.isfinite(my) else min(exact, my)
-                # upper <= τ_min: a constant delay of the range is not stable, no certificate exists (see below)
-                any_rate[p] = 0.0 if upper <= tau_min else max_time_varying_tau(
-                    a, b, tau_min=tau_min, rate=ANY, order=order, rcc=rcc, functional="any", epsilon=epsilon,
-                    tol=tol, upper=upper if math.isfinite(upper) else None).tau_max
-            return any_rate[p]
-
         for rate in rates:
             rate_v = parse_rate("rate", rate)
             best = bounded = math.inf
             for p, (a, b) in enumerate(delayed):
-                h_any = any_tau(p, a, b)
+                h_any = any_tau(p, a, b, order)
                 if rate_v == ANY:
                     best = min(best, h_any)
                     continue

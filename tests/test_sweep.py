@@ -185,7 +185,8 @@ def _small_margin_spec(n: int = 5) -> SweepSpec:
 
 @pytest.mark.slow
 def test_two_key_directory_has_chart_and_exact_boundary(tmp_path: Path) -> None:
-    spec = SweepSpec(SYM_SHARED, (GridAxis.parse("coupling.tau=0.1:0.9:4"), GridAxis.parse("coupling.lambda0=0.4:1.2:3")), "margin")
+    spec = SweepSpec(SYM_SHARED, (GridAxis.parse("coupling.tau=0.1:0.9:4"), GridAxis.parse("coupling.lambda0=0.4:1.2:3")),
+                     "margin")
     out = tmp_path / "chart"
     result = sweep_to_directory(spec, out)
     assert {p.name for p in out.iterdir()} >= {"sweep.csv", "sweep.json", "chart.png", "chart.svg", ".stability-report"}
@@ -253,7 +254,8 @@ def test_cli_sweep_json_summary(tmp_path: Path, capsys: pytest.CaptureFixture[st
 
 
 def _dask_spec(n: int = 6) -> SweepSpec:
-    return SweepSpec(SYM_SHARED, (GridAxis.parse(f"coupling.tau=0.05:1.1:{n}"), GridAxis.parse("coupling.lambda0=0.3:1.5:3")), "margin")
+    return SweepSpec(SYM_SHARED, (GridAxis.parse(f"coupling.tau=0.05:1.1:{n}"), GridAxis.parse("coupling.lambda0=0.3:1.5:3")),
+                     "margin")
 
 
 @pytest.fixture(scope="module")
