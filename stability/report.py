@@ -425,7 +425,9 @@ def compute_report(cfg: Config, *, quick: bool = False, progress: Progress | Non
         # one job per system: the two workers share them (one point of one system can take seconds)
         curve_jobs = [helpers.submit(abscissa_curve, [(s.A0, s.A1)], taus) for s in systems]
         figures.extend(step("figures: trajectories", 0.35, lambda: _trajectory_figures(run, cfg, joints)))
-        figures.append(step("figures: torques", 0.4, lambda: _torque_figure(chat, joints)))
+        torque_runs = {kind: memo.result(cfg, controller=kind, **kwargs) for kind in ("smc", "sosmc")}
+        figures.append(step("figures: torques", 0.4, lambda: _torque_figure(
+            chat, joints, runs=torque_runs if None not in torque_runs.values() else None)))
         # the certificate's parts and their exact analysis, not a second split and root analysis
         study = step("margin study", 0.45, lambda: margin_study_of(cert, epsilon=cfg.certify.epsilon))
         data["margin_study"] = study.to_dict()
@@ -944,16 +946,44 @@ def _trajectory_figures(run: Any, cfg: Config, joints: tuple[str, ...]) -> list[
     return figs
 
 
-def _torque_figure(study: dict[str, Any], joints: tuple[str, ...]) -> Figure:
+def min_max_points(t: np.ndarray, y: np.ndarray, columns: int = 1000) -> tuple[np.ndarray, np.ndarray]:
+    """The points of the line ``y(t)`` to draw into ``columns`` pixel columns (for drawing only).
+
+    Each of ``columns`` equal runs of samples gives its smallest and its largest value, in the order
+    they occur: the line then covers, column by column, the band every sample would have covered,
+    also for a signal that chatters faster than one period per column (which taking every k-th
+    sample aliases into a slower wave of the wrong amplitude). Fewer than ``2 columns`` samples are
+    returned as they are; samples past the last whole run are appended as they are.
+    """
+    t, y = np.asarray(t), np.asarray(y)
+    m = t.size // columns
+    if m < 2:
+        return t, y
+    whole = m * columns
+    ys = y[:whole].reshape(columns, m)
+    lo, hi = np.argmin(ys, axis=1), np.argmax(ys, axis=1)
+    first, second = np.minimum(lo, hi), np.maximum(lo, hi)
+    base = np.arange(columns) * m
+    idx = np.column_stack([base + first, base + second]).ravel()
+    idx = np.concatenate([idx, np.arange(whole, t.size)])
+    return t[idx], y[idx]
+
+
+def _torque_figure(study: dict[str, Any], joints: tuple[str, ...], runs: dict[str, Any] | None = None) -> Figure:
+    """SMC against SOSMC torques of robot 1; ``runs`` (the two simulations): drawn from every sample
+    by :func:`min_max_points`, else from the study's decimated series."""
     s = study["series"]
-    t = np.asarray(s["t"])
-    smc, sos = np.asarray(s["tau_smc"]), np.asarray(s["tau_sosmc"])
-    n = smc.shape[1]
+    if runs is not None:
+        lines = {kind: [min_max_points(r.t, r.tau[:, 0, k]) for k in range(r.tau.shape[2])] for kind, r in runs.items()}
+    else:
+        t = np.asarray(s["t"])
+        lines = {kind: [(t, col) for col in np.asarray(s[f"tau_{kind}"]).T] for kind in ("smc", "sosmc")}
+    n = len(lines["smc"])
     plt = _pyplot()
     fig, axes = plt.subplots(n, 2, figsize=(8.4, 2.0 * n), sharex=True, squeeze=False)
     for k in range(n):
-        axes[k, 0].plot(t, smc[:, k], lw=0.6, color="tab:red")
-        axes[k, 1].plot(t, sos[:, k], lw=0.8, color="tab:blue")
+        axes[k, 0].plot(*lines["smc"][k], lw=0.6, color="tab:red")
+        axes[k, 1].plot(*lines["sosmc"][k], lw=0.8, color="tab:blue")
         for ax in axes[k]:
             ax.set_ylabel(f"{joints[k]}\nτ (N·m)", fontsize=8)
             ax.grid(alpha=0.3)
@@ -963,7 +993,8 @@ def _torque_figure(study: dict[str, Any], joints: tuple[str, ...]) -> Figure:
         ax.set_xlabel("t (s)")
     caption = (
         "Torques of robot 1 under the classical SMC (left) and the SOSMC (right) on the same network, one row per "
-        "joint. Chattering index over the "
+        "joint" + (", drawn from every sample (smallest and largest per pixel column)" if runs is not None else "")
+        + ". Chattering index over the "
         f"metrics window: total variation of the torque per second is {study['tv_ratio']:.3g}× larger for the SMC; "
         f"share of torque power above 10 Hz {study['hf_smc']:.3g} (SMC) against {study['hf_sosmc']:.3g} (SOSMC)."
     )
@@ -1107,6 +1138,11 @@ class SimulationMemo:
             self.runs[key] = self._simulate(cfg, **kwargs)
             self.computed.append(key)
         return self.runs[key]
+
+    def result(self, cfg: Config, **kwargs: Any) -> Any:
+        """The run ``self(cfg, **kwargs)`` made, or ``None`` (not counted as a request)."""
+        key = simulation_key(cfg, **kwargs)
+        return None if key is None else self.runs.get(key)
 
     def add(self, runs: dict[str, Any]) -> None:
         """Runs computed elsewhere (the second process), under their keys."""

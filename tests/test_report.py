@@ -12,6 +12,7 @@ import shutil
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from stability.api import certify as api_certify
@@ -582,3 +583,21 @@ def test_report_ran_each_distinct_simulation_once(built) -> None:
     # control: the runs that differ in one input have other metrics
     assert sim["chattering"]["smc"] != configured and sim["protocols"]["symmetric"]["metrics"] != configured
     assert sim["noise"]["metrics"][1] != configured
+
+
+def test_min_max_points_keep_the_band_a_stride_aliases() -> None:
+    # 10 001 samples (1 ms) of a 200 Hz chatter (5 samples a period) on a slow sine, drawn into 1000 columns
+    t = np.linspace(0.0, 10.0, 10_001)
+    y = np.sin(t) + 0.3 * np.sign(np.sin(2 * np.pi * 200 * t + 0.1))
+    tt, yy = report_mod.min_max_points(t, y, columns=1000)
+    assert tt.size == 2001 and np.all(np.diff(tt) >= 0)  # two per column (+ the one sample left over), in time order
+    cols = y[:10_000].reshape(1000, 10)
+    np.testing.assert_array_equal(yy[:2000].reshape(1000, 2).min(axis=1), cols.min(axis=1))  # exact: samples, not fits
+    np.testing.assert_array_equal(yy[:2000].reshape(1000, 2).max(axis=1), cols.max(axis=1))
+    # control: every 5th sample (what a stride to 2000 points keeps) is always in phase: only the upper edge
+    stride = y[::5]
+    assert np.max(stride - np.sin(t[::5])) > 0.29 and np.min(stride - np.sin(t[::5])) > 0.29
+    assert np.min(yy - np.sin(tt)) < -0.29
+    # short signals are drawn as they are
+    short_t, short_y = report_mod.min_max_points(t[:1500], y[:1500], columns=1000)
+    assert short_t.size == 1500 and np.array_equal(short_y, y[:1500])
