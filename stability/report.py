@@ -372,7 +372,9 @@ def compute_report(cfg: Config, *, quick: bool = False, progress: Progress | Non
     # Two other processes take what needs nothing this one computes: the proof audit (symbolic
     # claims and the paper's LMI grid), the simulations of the protocol and noise studies that the
     # configured run and the controller study do not already make (their simulators, compiled
-    # there, are most of a URDF report's time), and later the spectral-abscissa sweep.
+    # there, are most of a URDF report's time), the spectral-abscissa sweep of the certificate's
+    # parts and the model section (sympy: this process never imports it). This one keeps the
+    # certificate, its own two simulations and the figures.
     helpers = _Helpers()
     try:
         audit_job = helpers.submit(_audit_data, cfg)
@@ -381,33 +383,18 @@ def compute_report(cfg: Config, *, quick: bool = False, progress: Progress | Non
         local = requests["configured run"] + requests["SMC vs SOSMC"]
         remote = _distinct(cfg, requests["protocols"] + requests["noise sweep"], besides=local)
         sims_job = helpers.submit(_run_simulations, cfg, remote)
-        checks_job = helpers.submit(_model_checks, cfg)
-
-        import sympy as sp
+        # the model section (symbolic checks, sympy display): the only part that needs sympy
+        model_job = helpers.submit(_model_data, cfg)
 
         from stability.certify import certify, margin_study_of
-        from stability.model import derive_model
 
-        model = step("model", 0.0, lambda: derive_model(cfg.robot))
-        robot = robot_view(cfg, model)
+        # the certificate first: the workers sweep the spectral abscissa of its parts
+        cert = step("certificate", 0.0, lambda: certify(cfg))
+        taus, systems = abscissa_grid(cert)
+        # one job per system: the two workers share them (one point of one system can take seconds)
+        curve_jobs = [helpers.submit(abscissa_curve, [(s.A0, s.A1)], taus) for s in systems]
+        data["model"] = {}  # filled from model_job: its place in report.json
         joints = joint_names(cfg)
-        robot["joint_labels"] = list(joints)
-        if cfg.robot.urdf is None:
-            display = step("model display", 0.08, lambda: {k: model.display(k) for k in ("M", "C", "G")})
-        else:  # a URDF model is a CasADi graph (docs/urdf.md): its matrices at one state, numerically
-            values = model.evaluate(robot["at"]["q"], robot["at"]["dq"])
-            display = {k: sp.Matrix(values[k]).evalf(6) for k in ("M", "C", "G")}
-        data["model"] = {
-            "geometry": cfg.robot.geometry,
-            "robot": robot,
-            "M": [[str(e) for e in row] for row in display["M"].tolist()],
-            "C": [[str(e) for e in row] for row in display["C"].tolist()],
-            "G": [str(e) for e in display["G"]],
-            # LaTeX of the same matrices: the page renders them as MathML (stability.mathml)
-            "latex": {k: sp.latex(display[k], symbol_names={
-                x: rf"\dot q_{{{x.name[2:]}}}" for x in display[k].free_symbols if x.name.startswith("dq")
-            }) for k in ("M", "C", "G")},
-        }
         from stability.simulate import chattering_study
 
         kwargs = _sim_kwargs(cfg, quick)
@@ -419,11 +406,7 @@ def compute_report(cfg: Config, *, quick: bool = False, progress: Progress | Non
         chat = step("simulation: SMC vs SOSMC", 0.2, lambda: memo.study(chattering_study, cfg, **kwargs))
         sim["chattering"] = {k: v for k, v in chat.items() if k != "series"}
 
-        cert = step("certificate", 0.3, lambda: certify(cfg))
         data["certificate"] = cert.to_dict()
-        taus, systems = abscissa_grid(cert)
-        # one job per system: the two workers share them (one point of one system can take seconds)
-        curve_jobs = [helpers.submit(abscissa_curve, [(s.A0, s.A1)], taus) for s in systems]
         figures.extend(step("figures: trajectories", 0.35, lambda: _trajectory_figures(run, cfg, joints)))
         torque_runs = {kind: memo.result(cfg, controller=kind, **kwargs) for kind in ("smc", "sosmc")}
         figures.append(step("figures: torques", 0.4, lambda: _torque_figure(
@@ -445,13 +428,9 @@ def compute_report(cfg: Config, *, quick: bool = False, progress: Progress | Non
                                          runs=sims_job))
         curve = step("abscissa curve (waited for)", 0.8,
                      lambda: functools.reduce(np.maximum, (job() for job in curve_jobs), np.full(taus.size, -np.inf)))
-        checks, timings["model checks"] = step("model checks (waited for)", 0.82, checks_job)
-        data["model"].update({
-            "checks": checks.as_dict(),
-            "check_method": _check_methods(urdf=cfg.robot.urdf is not None),
-            "bounds": {"m_min": checks.m_min, "m_max": checks.m_max, "argmin": list(checks.argmin),
-                       "argmax": list(checks.argmax)},
-        })
+        model, seconds = step("model (waited for)", 0.82, model_job)
+        data["model"].update(model)
+        timings.update(seconds)
         fig, abscissa = step("abscissa figure", 0.85, lambda: abscissa_figure(cert, curve=curve))
         figures.append(fig)
         data["abscissa"] = abscissa
@@ -482,13 +461,42 @@ def _audit_data(cfg: Config) -> tuple[dict[str, Any], float]:
     return audit.to_dict(), time.perf_counter() - t0
 
 
-def _model_checks(cfg: Config) -> tuple[Any, float]:
-    """The model checks of ``cfg``'s arm and the seconds they took (runs in a worker process)."""
+def _model_data(cfg: Config) -> tuple[dict[str, Any], dict[str, float]]:
+    """The model section of ``cfg``'s arm (matrices as text and LaTeX, checks, eigenvalue bounds) and
+    the seconds of its parts (runs in a worker process: the report's only use of sympy)."""
+    import sympy as sp
+
     from stability.model import derive_model
 
-    t0 = time.perf_counter()
-    checks = derive_model(cfg.robot).checks
-    return checks, time.perf_counter() - t0
+    timings: dict[str, float] = {}
+
+    def step(name: str, fn: Callable[[], Any]) -> Any:
+        return _timed(timings, lambda name, frac: None, name, 0.0, fn)
+
+    model = step("model", lambda: derive_model(cfg.robot))
+    robot = robot_view(cfg, model)
+    robot["joint_labels"] = list(joint_names(cfg))
+    if cfg.robot.urdf is None:
+        display = step("model display", lambda: {k: model.display(k) for k in ("M", "C", "G")})
+    else:  # a URDF model is a CasADi graph (docs/urdf.md): its matrices at one state, numerically
+        values = model.evaluate(robot["at"]["q"], robot["at"]["dq"])
+        display = {k: sp.Matrix(values[k]).evalf(6) for k in ("M", "C", "G")}
+    checks = step("model checks", lambda: model.checks)
+    return {
+        "geometry": cfg.robot.geometry,
+        "robot": robot,
+        "M": [[str(e) for e in row] for row in display["M"].tolist()],
+        "C": [[str(e) for e in row] for row in display["C"].tolist()],
+        "G": [str(e) for e in display["G"]],
+        # LaTeX of the same matrices: the page renders them as MathML (stability.mathml)
+        "latex": {k: sp.latex(display[k], symbol_names={
+            x: rf"\dot q_{{{x.name[2:]}}}" for x in display[k].free_symbols if x.name.startswith("dq")
+        }) for k in ("M", "C", "G")},
+        "checks": checks.as_dict(),
+        "check_method": _check_methods(urdf=cfg.robot.urdf is not None),
+        "bounds": {"m_min": checks.m_min, "m_max": checks.m_max, "argmin": list(checks.argmin),
+                   "argmax": list(checks.argmax)},
+    }, timings
 
 
 class _Helpers:
