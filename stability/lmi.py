@@ -1098,10 +1098,11 @@ _MAX_PROBES = 80
 #: per search (``stability certify --protocol symmetric``, every method, and ``stability margin
 #: --protocol symmetric``: every τ_max unchanged). Parts stable for every delay whose delay-independent
 #: LMI fails are searched by the delay-dependent one up to τ ≈ 100–300 (random networks of
-#: tests/test_reliability.py), where Clarabel fails numerically on nearly every probe (no Clarabel
-#: setting tried decides them: static regularisation 1e-7/1e-6, faer, no equilibration, tighter
-#: tolerances): the search doubled over unknown probes to 1e6 τ0 and spent its 80-probe cap refining
-#: between them (≈ 190 solves, 15–20 s per part). With the budget: 3–7 s per network of three such
+#: tests/test_reliability.py), where Clarabel's default fails numerically on every probe (at τ = 100,
+#: 120, 137, 140, 160, 185 on one such part: the retry's regularisation 1e-7 decides 3 of the 6, 1e-6
+#: or 1e-7 with faer 4, faer alone, no equilibration or tighter tolerances none): the search doubled
+#: over unknown probes to 1e6 τ0 and spent its 80-probe cap refining between them (≈ 190 solves,
+#: 15–20 s per part; benchmarks/tau_search_policy.py). With the budget: 4–7 s per network of three such
 #: parts instead of 45–57 s; τ_max of those six parts 0.6–30 % lower (136.9 → 133.4, 315.1 → 219.2;
 #: exact margin ∞), with SCS off as well: the search effort where the LMI is numerically undecidable.
 _MAX_UNKNOWN = 12
