@@ -1,8 +1,8 @@
 """``stability report`` against the report code of an earlier revision (run: ``python benchmarks/report.py``).
 
-Options: ``--baseline REV`` (default ``707a85e``, the report before the December-20 work: every
-simulation run once, the abscissa sweep and the model checks in the worker processes, lazy imports in the workers, one tight
-box per figure), ``--repeat N`` rounds (default 2), ``--quick`` (the report's quick mode).
+Options: ``--baseline REV`` (default ``707a85e``, the report before the December-20 work: each
+distinct simulation once, the model section and the abscissa sweep in the workers, lazy imports,
+one tight box per figure), ``--repeat N`` rounds (default 2), ``--quick`` (the quick mode).
 
 The baseline is ``stability/report.py`` and ``stability/templates/`` of ``REV`` (``git show``),
 written to a temporary directory as the module ``_report_baseline``; everything else it imports is
@@ -11,8 +11,9 @@ round runs the baseline and the current report, each in a fresh Python process a
 it (imports included), on the paper's configuration with a warm on-disk cache (one untimed run of
 each first), and the ratio is the median over the rounds of (current / that round's baseline): a
 change of the machine's load during the run moves both. Printed beside it: the wall seconds, the
-CPU seconds of each process tree as far as the operating system accounts them to this process
-(the report's own process and the workers it waits for), and the load average.
+CPU seconds the operating system accounts to the report's process (``RUSAGE_CHILDREN``; on Linux
+they match the main process's own ``process_time``: its forkserver workers are not included), and
+the load average.
 
 Both runs must reach the same verdict, the same certificate and the same simulation metrics
 (compared after removing wall-clock fields); otherwise the benchmark fails.
