@@ -758,7 +758,9 @@ def _lmi_part_varying(
             upper = min(upper, delays.myshkis_yorke_bound(a))
     else:
         upper = delays.sampled_referee(system.A0, system.A1, model.tau_min, model.tau_max).bound
-    upper_or_none = upper if math.isfinite(upper) and upper > 0 else None
+    # 0: a constant delay (or latency) of the range is not stable, so no certificate exists and
+    # certify_part searches nothing (it certifies at the asked point only, as evidence)
+    upper_or_none = upper if math.isfinite(upper) else None
     res, best = delays.certify_part(
         system.A0, system.A1, model, method=settings.method, order=settings.order, epsilon=settings.epsilon,
         tol=max(settings.search_tol, 1e-3), upper=upper_or_none, shared=shared, label=label,

@@ -764,7 +764,10 @@ def certify_part(
     """Certificate of one delayed part under ``model`` and the largest τ_max (or period) certified.
 
     ``upper`` is the smallest exact referee bound (where the search for the largest certified value
-    starts; no certificate can exist there). A time-varying part that is an exact :func:`cascade` is
+    starts; no certificate can exist there). With ``upper <= 0`` (a constant delay or latency of the
+    range is already not stable) no certificate exists at any value, so nothing is searched: the
+    part is certified at the asked point only (evidence: a certificate there is a contradiction the
+    judge reports) and its largest certified value is 0. A time-varying part that is an exact :func:`cascade` is
     certified block by block (a delay-free block by its Lyapunov LMI), and its τ_max is the smallest
     over the blocks. ``shared`` keeps each block's result by its matrices and the settings, so a block
     that recurs (in another part, or another call given the same dict) is solved once; the reason says
@@ -774,6 +777,8 @@ def certify_part(
     if model.kind != "time-varying":
         res = certify_sampled(A, B, float(model.sample_period), tau_min=model.tau_min, tau_max=model.tau_max,
                               order=ordr, epsilon=epsilon)
+        if upper is not None and upper <= 0:
+            return res, 0.0
         search = max_sampled_period(A, B, tau_min=model.tau_min, tau_max=model.tau_max, order=ordr, epsilon=epsilon,
                                     tol=tol, upper=upper)
         return res, search.tau_max
@@ -823,6 +828,10 @@ def _block(
         res = lmi.certify_lyapunov(a, epsilon)
         res = replace(res, reason=f"no delayed term: {res.reason}", tau=model.tau_max)
         out = (res, math.inf if res.certified else 0.0)
+    elif upper is not None and upper <= 0:
+        res = certify_time_varying(a, b, model.tau_max, tau_min=model.tau_min, rate=model.rate, order=ordr,
+                                   epsilon=epsilon)
+        out = (res, 0.0)
     else:
         first = search_order(ordr, model.rate)
         search = max_time_varying_tau(a, b, tau_min=model.tau_min, rate=model.rate, order=first, epsilon=epsilon,
