@@ -1158,20 +1158,8 @@ class SimulationMemo:
             self.runs.setdefault(key, run)
 
     def study(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
-        """``fn(*args, **kwargs)`` (a study of :mod:`stability.simulate`) with its runs taken from here.
-
-        The studies call ``simulate`` by its module-level name and have no parameter for another
-        runner, so that name is bound to this memo while ``fn`` runs (one thread: the report's).
-        """
-        import importlib
-
-        simulate_module = importlib.import_module("stability.simulate")  # the package's `simulate` is the API function
-        original = simulate_module.simulate
-        simulate_module.simulate = self
-        try:
-            return fn(*args, **kwargs)
-        finally:
-            simulate_module.simulate = original
+        """``fn(*args, runner=self, **kwargs)``: a study of :mod:`stability.simulate` with its runs taken from here."""
+        return fn(*args, runner=self, **kwargs)
 
     def summary(self) -> dict[str, int]:
         return {"requested": len(self.requested), "distinct": len(set(self.requested) - {None})

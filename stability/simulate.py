@@ -1710,14 +1710,16 @@ def _decimate(n_samples: int, target: int = 2000) -> slice:
     return slice(None, None, max(1, n_samples // target))
 
 
-def chattering_study(cfg: Config, **kwargs: Any) -> dict[str, Any]:
+def chattering_study(cfg: Config, *, runner: Callable[..., SimulationResult] | None = None, **kwargs: Any) -> dict[str, Any]:
     """Classical SMC against SOSMC on the same network (paper Fig. 7): metrics and torque traces.
 
-    ``kwargs`` go to :func:`simulate` (e.g. ``duration``, ``backend``). Returns plain data:
+    ``kwargs`` go to :func:`simulate` (e.g. ``duration``, ``backend``); ``runner`` replaces
+    :func:`simulate` (same signature: e.g. the report's memo of distinct runs). Returns plain data:
     per controller the metrics dictionary, the ratios SMC/SOSMC of the chattering indices
     (network means), and decimated torque traces of robot 1 for the figure.
     """
-    runs = {kind: simulate(cfg, controller=kind, **kwargs) for kind in ("smc", "sosmc")}
+    run = simulate if runner is None else runner
+    runs = {kind: run(cfg, controller=kind, **kwargs) for kind in ("smc", "sosmc")}
     sl = _decimate(runs["smc"].t.size)
     out: dict[str, Any] = {kind: r.metrics.to_dict() for kind, r in runs.items() if r.metrics is not None}
     m_smc, m_sos = runs["smc"].metrics, runs["sosmc"].metrics
@@ -1733,16 +1735,21 @@ def chattering_study(cfg: Config, **kwargs: Any) -> dict[str, Any]:
     return out
 
 
-def noise_study(cfg: Config, levels: Sequence[float] = (0.0, 0.05, 0.1, 0.2, 0.3), **kwargs: Any) -> dict[str, Any]:
+def noise_study(
+    cfg: Config, levels: Sequence[float] = (0.0, 0.05, 0.1, 0.2, 0.3), *,
+    runner: Callable[..., SimulationResult] | None = None, **kwargs: Any,
+) -> dict[str, Any]:
     """Tracking under multiplicative measurement noise of each level (paper Figs. 3–6).
 
     Returns plain data: the levels, per level the metrics dictionary and a decimated trace of
-    robot 1's tracking error, and the network-mean tracking RMS per level.
+    robot 1's tracking error, and the network-mean tracking RMS per level. ``runner``: as in
+    :func:`chattering_study`.
     """
+    run = simulate if runner is None else runner
     out: dict[str, Any] = {"levels": [], "metrics": [], "tracking_rms_mean": [], "series": {}}
     t_list: list[float] | None = None
     for d in levels:
-        r = simulate(cfg, noise=float(d), **kwargs)
+        r = run(cfg, noise=float(d), **kwargs)
         sl = _decimate(r.t.size)
         if t_list is None:
             t_list = r.t[sl].tolist()
@@ -1755,16 +1762,21 @@ def noise_study(cfg: Config, levels: Sequence[float] = (0.0, 0.05, 0.1, 0.2, 0.3
     return out
 
 
-def sync_study(cfg: Config, protocols: Sequence[str] = PROTOCOLS, **kwargs: Any) -> dict[str, Any]:
+def sync_study(
+    cfg: Config, protocols: Sequence[str] = PROTOCOLS, *, runner: Callable[..., SimulationResult] | None = None,
+    **kwargs: Any,
+) -> dict[str, Any]:
     """Synchronisation and common-mode offset of each protocol (paper Figs. 8–10).
 
     Per protocol: the metrics, the synchronisation error :math:`\\sqrt{\\frac1p\\sum_i\\|q_i -
     \\bar q\\|^2}` against time (decimated), the measured network-mean tracking error over the
     metrics window next to :func:`predicted_common_offset`, and :math:`\\max_t|\\sum_i z_i|`.
+    ``runner``: as in :func:`chattering_study`.
     """
+    run = simulate if runner is None else runner
     out: dict[str, Any] = {}
     for proto in protocols:
-        r = simulate(cfg, protocol=proto, **kwargs)
+        r = run(cfg, protocol=proto, **kwargs)
         sl = _decimate(r.t.size)
         dev = r.q - r.q.mean(axis=1, keepdims=True)
         sync = np.sqrt(np.mean(np.sum(dev**2, axis=2), axis=1))

@@ -558,15 +558,14 @@ def test_memo_runs_each_distinct_simulation_once(cfg, monkeypatch) -> None:
     assert memo(cfg, progress=print) is not memo(cfg, progress=print)  # not plain data: computed each time
     assert calls == [{}, {"controller": "smc"}, {"progress": print}, {"progress": print}]
     assert memo.summary() == {"requested": 6, "distinct": 4, "computed here": 4}
-    # a study of stability.simulate takes its runs from the memo, and the module is restored after
+    # a study of stability.simulate takes its runs from the memo (its `runner`), and simulate is untouched
     sim_mod = importlib.import_module("stability.simulate")
     original = sim_mod.simulate
     seen = []
-    assert memo.study(lambda: seen.append(sim_mod.simulate) or 1) == 1
+    assert memo.study(lambda **kw: seen.append(kw["runner"]) or 1) == 1
     assert seen == [memo] and sim_mod.simulate is original
-    with pytest.raises(ZeroDivisionError):
-        memo.study(lambda: 1 / 0)
-    assert sim_mod.simulate is original
+    before = len(calls)
+    assert memo.study(lambda c, *, runner: runner(c, noise=0.0), cfg) is first and len(calls) == before  # reused
 
 
 @pytest.mark.slow
