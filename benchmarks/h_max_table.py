@@ -21,6 +21,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from _counting import CallCounter
+
 from stability import delays, lmi, spectral
 
 A = [[-2.0, 0.0], [0.0, -0.9]]
@@ -45,26 +47,19 @@ def baseline() -> list[float]:
 
 
 def main() -> int:
-    solves = {"n": 0}
-    real = lmi.certify_vertices
-
-    def counted(*args, **kwargs):
-        solves["n"] += 1
-        return real(*args, **kwargs)
-
-    lmi.certify_vertices = counted
+    solves = CallCounter(lmi, "certify_vertices")
     delays.certify_time_varying(A, B, 1.0, rate=0.5, order=1)  # warm: imports, compiled templates
     delays.certify_time_varying(A, B, 1.0, rate="any", order=1)
     delays.certify_time_varying(A, B, 1.0, rate=0.5, order=0)
     print(f"load average at start: {os.getloadavg()[0]:.2f}")
-    solves["n"] = 0
+    solves.n = 0
     t0 = time.perf_counter()
     old = baseline()
-    t_old, n_old = time.perf_counter() - t0, solves["n"]
-    solves["n"] = 0
+    t_old, n_old = time.perf_counter() - t0, solves.n
+    solves.n = 0
     t0 = time.perf_counter()
     table = delays.h_max_table([(A, B)], RATES, orders=ORDERS, tol=TOL)
-    t_new, n_new = time.perf_counter() - t0, solves["n"]
+    t_new, n_new = time.perf_counter() - t0, solves.n
     new = [r["tau_max"] for r in table["time_varying"]]
     labels = [f"order {o}, rate {r}" for o in ORDERS for r in RATES]
     for lab, x, y in zip(labels, old, new, strict=True):

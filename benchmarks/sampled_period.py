@@ -22,6 +22,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from _counting import CallCounter
+
 from stability import compiled_template as ct
 from stability import delays, lmi
 
@@ -41,27 +43,20 @@ def baseline_certify_sampled(a, b, T: float, order: int = 2, epsilon: float = 1e
 
 
 def main() -> int:
-    solves = {"n": 0}
-    real = lmi.certify_vertices
-
-    def counted(*args, **kwargs):
-        solves["n"] += 1
-        return real(*args, **kwargs)
-
-    lmi.certify_vertices = counted
+    solves = CallCounter(lmi, "certify_vertices")
     exact = delays.sampled_exact_period(A, BK)
     baseline_certify_sampled(A, BK, 1.0)  # warm: imports, compiled templates
     baseline_certify_sampled(A, BK, 1.75)
     print(f"load average at start: {os.getloadavg()[0]:.2f}")
     tau0 = 1.0 / (1.0 + np.linalg.norm(A, 2) + np.linalg.norm(BK, 2))
-    solves["n"] = 0
+    solves.n = 0
     t0 = time.perf_counter()
     old = lmi.search_tau(lambda T: baseline_certify_sampled(A, BK, T), tau0, tol=1e-3, upper=exact).tau_max
-    t_old, n_old = time.perf_counter() - t0, solves["n"]
-    solves["n"] = 0
+    t_old, n_old = time.perf_counter() - t0, solves.n
+    solves.n = 0
     t0 = time.perf_counter()
     new = delays.max_sampled_period(A, BK, tol=1e-3, upper=exact).tau_max
-    t_new, n_new = time.perf_counter() - t0, solves["n"]
+    t_new, n_new = time.perf_counter() - t0, solves.n
     print(f"exact period {exact:.6f}; certified before {old:.9f}, now {new:.9f} (identical: {old == new})")
     print(f"before: {t_old:.2f} s, {n_old} LMI solves; now: {t_new:.2f} s, {n_new} LMI solves; "
           f"ratio {t_old / t_new:.2f}x")

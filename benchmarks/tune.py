@@ -23,6 +23,8 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from _counting import CallCounter
+
 from stability import lmi
 from stability import tune as tm
 from stability.config import load_config
@@ -54,14 +56,7 @@ def baseline_certified_rate(cfg, tau: float, cache: dict[Any, Any]) -> tm.DecayR
 
 
 def main() -> int:
-    solves = {"n": 0}
-    real = lmi.certify_lmi
-
-    def counted(*args, **kwargs):
-        solves["n"] += 1
-        return real(*args, **kwargs)
-
-    lmi.certify_lmi = counted
+    solves = CallCounter(lmi, "certify_lmi")
     sym = load_config().with_overrides(coupling={"protocol": "symmetric"})
     axes = [tm.VaryAxis.parse("coupling.lambda0", sym)]
     tm.certified_decay_rate([[0.0]], [[-1.0]], 0.6, upper=1.0)  # warm: imports, compiled problems
@@ -74,10 +69,10 @@ def main() -> int:
     out = {}
     for name, fn, ex in (("baseline", baseline_certified_rate, baseline_exact_rate), ("now", now_fn, now_exact)):
         tm._certified_rate, tm._exact_rate = fn, ex
-        solves["n"] = 0
+        solves.n = 0
         t0 = time.perf_counter()
         res = tm.tune(sym, 0.6, axes)
-        out[name] = (time.perf_counter() - t0, solves["n"], res)
+        out[name] = (time.perf_counter() - t0, solves.n, res)
     tm._certified_rate, tm._exact_rate = now_fn, now_exact
     for name, (t, n, res) in out.items():
         print(f"{name:<8} {t:6.1f} s, {n:4d} LMI solves (incl. the final certify): lambda0 = "
