@@ -601,9 +601,10 @@ def certify_sampled(
 
 def max_sampled_period(
     A: Any, B: Any, *, tau_min: float = 0.0, tau_max: float = 0.0, order: int = 2, epsilon: float = 1e-6,
-    tol: float = 1e-3, upper: float | None = None,
+    tol: float = 1e-3, upper: float | None = None, cap: float | None = None,
 ) -> lmi.TauSearch:
-    """Largest period :func:`certify_sampled` certifies (``upper``: e.g. the exact period, where the search starts)."""
+    """Largest period :func:`certify_sampled` certifies (``upper``: e.g. the exact period, where the search starts;
+    ``cap``: no period above it is searched, as in :func:`max_time_varying_tau`)."""
     from stability import lmi
     a = as_matrix("A", A, square=True)
     b = as_matrix("B", B, shape=a.shape)
@@ -616,7 +617,7 @@ def max_sampled_period(
         return certify_sampled(a, b, T, tau_min=tau_min, tau_max=tau_max, order=order, epsilon=epsilon, margin=margin)
 
     tau0 = 1.0 / (1.0 + np.linalg.norm(a, 2) + np.linalg.norm(b, 2))
-    return lmi.search_tau(run, tau0, tol=tol, upper=upper)
+    return lmi.search_tau(run, tau0, tol=tol, upper=upper, cap=cap)
 
 
 def sampled_referee(A: Any, B: Any, tau_min: float, tau_max: float, *, points: int = 5) -> Referee:
@@ -767,27 +768,22 @@ def certify_part(
     starts; no certificate can exist there). With ``upper <= 0`` (a constant delay or latency of the
     range is already not stable) no certificate exists at any value, so nothing is searched: the
     part is certified at the asked point only (evidence: a certificate there is a contradiction the
-    judge reports) and its largest certified value is 0. A time-varying part that is an exact :func:`cascade` is
-    certified block by block (a delay-free block by its Lyapunov LMI), and its τ_max is the smallest
-    over the blocks. ``shared`` keeps each block's result by its matrices and the settings, so a block
+    judge reports) and its largest certified value is 0. A part that is an exact :func:`cascade` is
+    certified block by block (a delay-free block by its Lyapunov LMI), and its τ_max (or period) is
+    the smallest over the blocks: for a time-varying delay and for sampled communication alike, as a
+    sampled hold is a delay τ(t) = t − t_k (+ latency), measurable and bounded (docs/time_varying.md §2).
+    ``shared`` keeps each block's result by its matrices and the settings, so a block
     that recurs (in another part, or another call given the same dict) is solved once; the reason says
     where it was first solved (``label``).
     """
     ordr = varying_order(method, order)
-    if model.kind != "time-varying":
-        res = certify_sampled(A, B, float(model.sample_period), tau_min=model.tau_min, tau_max=model.tau_max,
-                              order=ordr, epsilon=epsilon)
-        if upper is not None and upper <= 0:
-            return res, 0.0
-        search = max_sampled_period(A, B, tau_min=model.tau_min, tau_max=model.tau_max, order=ordr, epsilon=epsilon,
-                                    tol=tol, upper=upper)
-        return res, search.tau_max
     shared = {} if shared is None else shared
+    block = _block if model.kind == "time-varying" else _sampled_block
     split = cascade(A, B)
     if split is None:
-        return _block(as_matrix("A", A, square=True), as_matrix("B", B, square=True), model, ordr, epsilon, tol, upper,
-                      shared, label)
-    results = [_block(a, b, model, ordr, epsilon, tol, upper, shared, f"{label}, block {i + 1}")
+        return block(as_matrix("A", A, square=True), as_matrix("B", B, square=True), model, ordr, epsilon, tol, upper,
+                     shared, label)
+    results = [block(a, b, model, ordr, epsilon, tol, upper, shared, f"{label}, block {i + 1}")
                for i, (a, b) in enumerate(split.blocks)]
     worst = next((r for r, _ in results if not r.certified), None)
     delayed = [(r, t) for (r, t), (_, b) in zip(results, split.blocks, strict=True) if np.any(b)]
@@ -853,6 +849,43 @@ def _block(
                     tau_max = max(tau_max, model.tau_max)
                     break
         out = (res, tau_max)
+    shared[key] = (label, *out)
+    return out
+
+
+def _sampled_block(
+    a: np.ndarray, b: np.ndarray, model: DelayModel, ordr: int, epsilon: float, tol: float, upper: float | None,
+    shared: dict[Any, Any], label: str,
+) -> tuple[lmi.LMIResult, float]:
+    """One block under sampled communication: its certificate at the period and the largest period certified.
+
+    As :func:`_block` (kept in ``shared``; the search stops at ``upper``, the part's smallest referee
+    bound; with ``upper <= 0`` nothing is searched). The key leaves ``upper`` out: the parts that share a
+    block have referee bounds that differ in the last digits of their bisections (the exact period of a
+    cascade is that of its slowest block), so a reused period is clipped to this part's bound, which
+    keeps it certified (a certificate of every period up to P covers every period up to min(P, upper)).
+    """
+    from stability import lmi
+
+    none = upper is not None and upper <= 0
+    key = ("sampled block", a.shape, a.tobytes(), b.tobytes(), model, ordr, epsilon, tol, none)
+    if key in shared:
+        first, res, period = shared[key]
+        period = period if upper is None else min(period, upper)
+        return replace(res, reason=f"{res.reason}; same system as {first} (solved once, result reused)"), period
+    T = float(model.sample_period)
+    if not np.any(b):
+        res = lmi.certify_lyapunov(a, epsilon)
+        out = (replace(res, reason=f"no delayed term: {res.reason}", tau=T), math.inf if res.certified else 0.0)
+    else:
+        res = certify_sampled(a, b, T, tau_min=model.tau_min, tau_max=model.tau_max, order=ordr, epsilon=epsilon)
+        if none:
+            period = 0.0
+        else:
+            period = max_sampled_period(a, b, tau_min=model.tau_min, tau_max=model.tau_max, order=ordr,
+                                        epsilon=epsilon, tol=tol, upper=upper, cap=upper).tau_max
+            period = max(period, T) if res.certified else period
+        out = (res, period)
     shared[key] = (label, *out)
     return out
 

@@ -318,6 +318,37 @@ def test_cascade_part_with_a_failing_block_is_not_certified():
     assert t < 0.625
 
 
+@pytest.mark.slow
+def test_sampled_cascade_part_is_certified_block_by_block_and_blocks_are_shared():
+    """Sampled communication with latency takes the cascade split too (a hold is a delay t − t_k + latency).
+
+    The symmetric mode of joint j is ẇ = −λ_j w driving ż = −2.4 z(s_k); the delayed block is the same
+    for every joint, so it is searched once, and a reused period is clipped to the part's own bound.
+    """
+    model = delays.DelayModel.create("sampled", 0.05, sample_period=0.05)
+    b = np.array([[-2.4, 0.0], [2.4, 0.0]])
+    shared: dict = {}
+
+    def part(lam, upper, j):
+        return delays.certify_part(np.array([[-lam, -lam], [0.0, 0.0]]), b, model, method="bessel-legendre",
+                                   order=1, epsilon=1e-6, tol=1e-3, upper=upper, shared=shared, label=f"joint {j}")
+
+    r1, t1 = part(2.25, 0.6545, 1)
+    r2, t2 = part(2.9, 0.6545 - 1e-9, 2)  # a referee bound that differs in the last digits: still shared
+    r3, t3 = part(2.24, 0.3, 3)  # a smaller bound: the shared period is clipped to it
+    assert r1.certified and r2.certified and r3.certified and "exact cascade" in r1.reason
+    assert "same system as joint 1, block 2" in r2.reason and "same system" not in r1.reason
+    assert 0.05 <= t1 < 0.6545 and t2 == t1 and t3 == 0.3
+    # the shared period is the scalar block's own largest certified period
+    alone = delays.max_sampled_period([[0.0]], [[-2.4]], tau_max=0.05, order=1, tol=1e-3, upper=0.6545, cap=0.6545)
+    assert alone.tau_max == pytest.approx(t1, abs=2e-3)
+    # control: a period beyond what the delayed block allows is not certified
+    big = delays.DelayModel.create("sampled", 0.05, sample_period=0.6)
+    r, t = delays.certify_part(np.array([[-2.25, -2.25], [0.0, 0.0]]), b, big, method="bessel-legendre", order=1,
+                               epsilon=1e-6, tol=1e-3, upper=0.6545)
+    assert not r.certified and "a block is not certified" in r.reason and t < 0.6
+
+
 def test_search_order_for_rate_any_is_at_most_one():
     assert [delays.search_order(n, "any") for n in (0, 1, 2, 3)] == [0, 1, 1, 1]
     assert [delays.search_order(n, 0.5) for n in (0, 1, 2, 3)] == [0, 1, 2, 3]
