@@ -22,6 +22,7 @@ certificate is judged beside them, and one that goes beyond a referee is a contr
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
@@ -625,9 +626,22 @@ def sampled_referee(A: Any, B: Any, tau_min: float, tau_max: float, *, points: i
 
     Each constant latency (with a constant period) is an admissible behaviour, so no certificate of a
     period may exceed the exact largest period at any of them; ``bound`` is the smallest over
-    ``points`` latencies spread over the range (one if the range is a point).
+    ``points`` latencies spread over the range (one if the range is a point). A pure function of its
+    inputs, memoised in the process by their exact bytes: ``certify`` asks it twice per part (for the
+    search's upper end and beside the certificate), and each call scans 4000 lifted transition
+    matrices per latency.
     """
-    lats = np.unique(np.linspace(float(tau_min), float(tau_max), points if tau_max > tau_min else 1))
+    a = as_matrix("A", A, square=True)
+    b = as_matrix("B", B, shape=a.shape)
+    return _sampled_referee(a.shape, a.tobytes(), b.tobytes(), float(tau_min), float(tau_max), int(points))
+
+
+@functools.lru_cache(maxsize=256)
+def _sampled_referee(shape: tuple[int, int], a_bytes: bytes, b_bytes: bytes, tau_min: float, tau_max: float,
+                     points: int) -> Referee:
+    A = np.frombuffer(a_bytes).reshape(shape)
+    B = np.frombuffer(b_bytes).reshape(shape)
+    lats = np.unique(np.linspace(tau_min, tau_max, points if tau_max > tau_min else 1))
     periods = [(sampled_exact_period(A, B, float(L)), float(L)) for L in lats]
     bound, worst = min(periods)
     detail = (

@@ -349,6 +349,20 @@ def test_sampled_cascade_part_is_certified_block_by_block_and_blocks_are_shared(
     assert not r.certified and "a block is not certified" in r.reason and t < 0.6
 
 
+def test_sampled_referee_is_computed_once_per_input(monkeypatch):
+    delays._sampled_referee.cache_clear()  # another test of this process may have asked the same
+    calls = []
+    real = delays.sampled_exact_period
+    monkeypatch.setattr(delays, "sampled_exact_period", lambda *a, **k: calls.append(a) or real(*a, **k))
+    a, b = [[0.0, 1.0], [0.0, -0.1]], [[0.0, 0.0], [-0.375, -1.15]]
+    first = delays.sampled_referee(a, b, 0.0, 0.02, points=2)
+    n = len(calls)
+    assert n == 2 and delays.sampled_referee(np.array(a), np.array(b), 0.0, 0.02, points=2) == first and len(calls) == n
+    # control: another latency range is computed, and agrees with a direct computation
+    other = delays.sampled_referee(a, b, 0.0, 0.03, points=2)
+    assert len(calls) == n + 2 and other.bound == min(real(a, b, 0.0), real(a, b, 0.03))
+
+
 def test_search_order_for_rate_any_is_at_most_one():
     assert [delays.search_order(n, "any") for n in (0, 1, 2, 3)] == [0, 1, 1, 1]
     assert [delays.search_order(n, 0.5) for n in (0, 1, 2, 3)] == [0, 1, 2, 3]
