@@ -57,6 +57,7 @@ __all__ = [
     "sampled_exact_period",
     "sampled_margin",
     "sampled_referee",
+    "sampled_spectral_radii",
     "sampled_spectral_radius",
     "sampled_transition",
     "scalar_delay_modes",
@@ -395,16 +396,48 @@ def constant_delays_referee(
     return Referee("every constant delay in the range (exact spectral analysis)", bound, None, detail), first_bad
 
 
-def _hold_maps(A: np.ndarray, BK: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
-    r""":math:`e^{At}` and :math:`\Gamma(t) = \int_0^t e^{As}ds\,BK` from one ``expm`` of ``[[A, BK], [0, 0]] t``."""
+def _transitions(a: np.ndarray, bk: np.ndarray, periods: np.ndarray, latency: float, d: int) -> np.ndarray:
+    r"""The one-period transition matrices of :func:`sampled_transition`, stacked, for periods that share ``d``.
+
+    Each map is one :func:`scipy.linalg.expm` of the augmented matrix :math:`[[A, BK], [0, 0]]\,t`, whose
+    blocks are :math:`e^{At}` and :math:`\Gamma(t)`; ``expm`` takes the stack of every period at once
+    (the same numbers, bit for bit, as one period at a time).
+    """
     import scipy.linalg
 
-    n = A.shape[0]
+    n = a.shape[0]
     big = np.zeros((2 * n, 2 * n))
-    big[:n, :n] = A
-    big[:n, n:] = BK
-    e = scipy.linalg.expm(big * t)
-    return e[:n, :n], e[:n, n:]
+    big[:n, :n] = a
+    big[:n, n:] = bk
+    T = np.asarray(periods, dtype=float)
+    lp = np.maximum(latency - d * T, 0.0)
+
+    def maps(t: np.ndarray) -> np.ndarray:
+        return scipy.linalg.expm(big[None] * t[:, None, None])
+
+    e_t = maps(T)[:, :n, :n]
+    rest = maps(T - lp)
+    e_rest, g_rest = rest[:, :n, :n], rest[:, :n, n:]
+    g_lp = maps(lp)[:, :n, n:]
+    blocks = d + 2  # x_k, ..., x_{k-d-1}
+    m = np.zeros((T.size, blocks * n, blocks * n))
+    m[:, :n, :n] += e_t
+    m[:, :n, d * n : (d + 1) * n] += g_rest  # K x_{k-d}
+    m[:, :n, (d + 1) * n : (d + 2) * n] += e_rest @ g_lp  # K x_{k-d-1}
+    m[:, n:, :-n] = np.eye((blocks - 1) * n)
+    return m
+
+
+def _hold_inputs(A: Any, BK: Any, periods: Any, latency: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    a = as_matrix("A", A, square=True)
+    bk = as_matrix("BK", BK, shape=a.shape)
+    T = np.atleast_1d(np.asarray(periods, dtype=float))
+    if not (np.all(np.isfinite(T)) and np.all(T > 0)):
+        raise ConfigError(f"period: expected a number > 0, found {periods!r}")
+    L = float(latency)
+    if not (math.isfinite(L) and L >= 0):
+        raise ConfigError(f"latency: expected a number >= 0, found {latency!r}")
+    return a, bk, T, L
 
 
 def sampled_transition(A: Any, BK: Any, period: float, latency: float = 0.0) -> np.ndarray:
@@ -422,32 +455,24 @@ def sampled_transition(A: Any, BK: Any, period: float, latency: float = 0.0) -> 
 
     (exact; both maps from one :func:`scipy.linalg.expm` of an augmented matrix each).
     """
-    a = as_matrix("A", A, square=True)
-    bk = as_matrix("BK", BK, shape=a.shape)
-    T = float(period)
-    if not (math.isfinite(T) and T > 0):
-        raise ConfigError(f"period: expected a number > 0, found {period!r}")
-    L = float(latency)
-    if not (math.isfinite(L) and L >= 0):
-        raise ConfigError(f"latency: expected a number >= 0, found {latency!r}")
-    n = a.shape[0]
-    d = math.floor(L / T + 1e-12)
-    lp = max(L - d * T, 0.0)
-    e_t, _ = _hold_maps(a, bk, T)
-    e_rest, g_rest = _hold_maps(a, bk, T - lp)
-    _, g_lp = _hold_maps(a, bk, lp)
-    blocks = d + 2  # x_k, ..., x_{k-d-1}
-    m = np.zeros((blocks * n, blocks * n))
-    m[:n, :n] += e_t
-    m[:n, d * n : (d + 1) * n] += g_rest  # K x_{k-d}
-    m[:n, (d + 1) * n : (d + 2) * n] += e_rest @ g_lp  # K x_{k-d-1}
-    m[n:, :-n] = np.eye((blocks - 1) * n)
-    return m
+    a, bk, T, L = _hold_inputs(A, BK, period, latency)
+    return _transitions(a, bk, T[:1], L, math.floor(L / float(T[0]) + 1e-12))[0]
+
+
+def sampled_spectral_radii(A: Any, BK: Any, periods: Any, latency: float = 0.0) -> np.ndarray:
+    """Spectral radius of :func:`sampled_transition` at every period of ``periods`` (batched by lifted size)."""
+    a, bk, T, L = _hold_inputs(A, BK, periods, latency)
+    d = np.floor(L / T + 1e-12).astype(int)
+    out = np.empty(T.size)
+    for dv in np.unique(d):
+        idx = np.nonzero(d == dv)[0]
+        out[idx] = np.max(np.abs(np.linalg.eigvals(_transitions(a, bk, T[idx], L, int(dv)))), axis=1)
+    return out
 
 
 def sampled_spectral_radius(A: Any, BK: Any, period: float, latency: float = 0.0) -> float:
     """Spectral radius of :func:`sampled_transition` (< 1: exponentially stable, exactly)."""
-    return float(np.max(np.abs(np.linalg.eigvals(sampled_transition(A, BK, period, latency)))))
+    return float(sampled_spectral_radii(A, BK, [period], latency)[0])
 
 
 def sampled_exact_period(A: Any, BK: Any, latency: float = 0.0, *, t_max: float | None = None, tol: float = 1e-7) -> float:
@@ -456,28 +481,37 @@ def sampled_exact_period(A: Any, BK: Any, latency: float = 0.0, *, t_max: float 
     Scans :math:`\rho(T)` on a fine grid (step :math:`\le T_{\max}/4000`) for the first period with
     :math:`\rho \ge 1`, then bisects that bracket to ``tol``. Returns 0 if the first grid point is
     already unstable (e.g. :math:`A + BK` not Hurwitz) and ``inf`` if no unstable period is found up
-    to ``t_max`` (default :math:`50/(1+\|A\|+\|BK\|)`, or more for slow systems).
+    to ``t_max`` (default :math:`50/(1+\|A\|+\|BK\|)`, or more for slow systems). The grid is
+    evaluated in batches of :data:`_SCAN_BATCH` periods (:func:`sampled_spectral_radii`), in order,
+    stopping at the first batch that holds an unstable period.
     """
     a = as_matrix("A", A, square=True)
     bk = as_matrix("BK", BK, shape=a.shape)
     scale = 1.0 + np.linalg.norm(a, 2) + np.linalg.norm(bk, 2)
     top = float(t_max) if t_max is not None else 50.0 / scale + 10.0 * float(latency)
     grid = np.linspace(top / 4000.0, top, 4000)
-    prev = None
-    for t in grid:
-        if sampled_spectral_radius(a, bk, t, latency) >= 1.0:
-            if prev is None:
-                return 0.0
-            lo, hi = prev, t
-            while hi - lo > tol:
-                mid = 0.5 * (lo + hi)
-                if sampled_spectral_radius(a, bk, mid, latency) >= 1.0:
-                    hi = mid
-                else:
-                    lo = mid
-            return lo
-        prev = t
+    for start in range(0, grid.size, _SCAN_BATCH):
+        chunk = grid[start : start + _SCAN_BATCH]
+        bad = np.nonzero(sampled_spectral_radii(a, bk, chunk, latency) >= 1.0)[0]
+        if bad.size == 0:
+            continue
+        k = start + int(bad[0])
+        if k == 0:
+            return 0.0
+        lo, hi = float(grid[k - 1]), float(grid[k])
+        while hi - lo > tol:
+            mid = 0.5 * (lo + hi)
+            if sampled_spectral_radius(a, bk, mid, latency) >= 1.0:
+                hi = mid
+            else:
+                lo = mid
+        return lo
     return math.inf
+
+
+#: Periods per batch of the grid scan of :func:`sampled_exact_period` (a batch past the first unstable
+#: period is wasted work; 200 of 4000 keeps that under 5 %).
+_SCAN_BATCH = 200
 
 
 def scalar_delay_modes(A: Any, B: Any, *, rtol: float = 1e-9) -> list[float]:

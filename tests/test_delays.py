@@ -130,6 +130,18 @@ def test_lifted_transition_matches_direct_integration(period, latency):
     np.testing.assert_allclose(m @ z, nxt, atol=1e-9)
 
 
+def test_batched_spectral_radii_are_the_one_at_a_time_radii():
+    # periods on both sides of L/T = 1, 2, 3, so the stack is split by lifted size
+    periods = np.array([0.011, 0.02, 0.026, 0.04, 0.05, 0.07, 0.3, 1.2, 1.9])
+    for latency in (0.0, 0.05):
+        radii = delays.sampled_spectral_radii(FRIDMAN_A, FRIDMAN_BK, periods, latency)
+        one = [float(np.max(np.abs(np.linalg.eigvals(delays.sampled_transition(FRIDMAN_A, FRIDMAN_BK, t, latency)))))
+               for t in periods]
+        assert radii.tolist() == one  # bit for bit
+    with pytest.raises(ConfigError, match="period"):
+        delays.sampled_spectral_radii(FRIDMAN_A, FRIDMAN_BK, [0.1, -0.1])
+
+
 def test_exact_sampling_period_of_fridmans_benchmark():
     t = delays.sampled_exact_period(FRIDMAN_A, FRIDMAN_BK)
     assert t == pytest.approx(1.7294, abs=1e-4)
