@@ -38,7 +38,7 @@ from stability import lmi
 from stability.exceptions import ComputationError, ConfigError
 from stability.validation import as_matrix, positive_float
 
-__all__ = ["DecayCertificate", "exact_decay", "max_certified_decay", "transformed_system"]
+__all__ = ["DecayCertificate", "certify_decay", "exact_decay", "max_certified_decay", "transformed_system"]
 
 
 @dataclass(frozen=True)
@@ -90,6 +90,17 @@ def transformed_system(A: Any, B: Any, tau: float, alpha: float) -> tuple[np.nda
     a = as_matrix("A", A, square=True)
     b = as_matrix("B", B, shape=a.shape)
     return a + alpha * np.eye(a.shape[0]), math.exp(alpha * tau) * b
+
+
+def certify_decay(
+    A: Any, B: Any, tau: float, alpha: float, *, method: str, order: int | None = None, epsilon: float = 1e-6,
+    solvers: tuple[str, ...] = ("CLARABEL",),
+) -> lmi.LMIResult:
+    r"""The LK certificate of ``method`` for the decay rate ``alpha``: that of :func:`transformed_system`
+    (the LMI engine with its NumPy re-check; certified means every solution decays like
+    :math:`e^{-lpha t}`)."""
+    aa, bb = transformed_system(A, B, tau, alpha)
+    return lmi.certify_lmi(aa, bb, tau, method=method, order=order, epsilon=epsilon, solvers=solvers)
 
 
 def exact_decay(A: Any, B: Any, tau: float) -> float:
@@ -168,8 +179,7 @@ def max_certified_decay(
         raise ConfigError("method: expected a delay-dependent method for a decay rate at a given τ, found 'delay-independent'")
 
     def run(alpha: float) -> lmi.LMIResult:
-        aa, bb = transformed_system(a, b, t, alpha)
-        return lmi.certify_lmi(aa, bb, t, method=method, order=order, epsilon=epsilon, solvers=solvers)
+        return certify_decay(a, b, t, alpha, method=method, order=order, epsilon=epsilon, solvers=solvers)
 
     def done(verdict: str, reason: str, alpha: float | None = None, evidence: Any = None,
              bracket: tuple[float, float] = (math.nan, math.nan), prober: Any = None, exact: float = math.nan):

@@ -174,16 +174,6 @@ def certified_decay_rate(
     return None if res.alpha is None else float(res.alpha)
 
 
-def _certified_at(A: np.ndarray, B: np.ndarray, tau: float, alpha: float, *, method: str, order: int | None,
-                  epsilon: float) -> bool:
-    """One LMI: does ``method`` certify the decay rate ``alpha`` of one part (α-transformed system, NumPy re-check)?"""
-    from stability import lmi
-    from stability.decay import transformed_system
-
-    aa, bb = transformed_system(A, B, tau, alpha)
-    return lmi.certify_lmi(aa, bb, tau, method=method, order=order, epsilon=epsilon).certified
-
-
 def _certified_rate(cfg: Config, tau: float, cache: dict[Any, Any]) -> DecayRate:
     """Exact and certified rate of the delayed subsystem: the minimum over its distinct parts.
 
@@ -197,6 +187,7 @@ def _certified_rate(cfg: Config, tau: float, cache: dict[Any, Any]) -> DecayRate
     """
     from stability import spectral
     from stability.certify import system_key
+    from stability.decay import certify_decay
 
     meth = cfg.certify.method
     ordr = cfg.certify.order if meth == "bessel-legendre" else None
@@ -236,7 +227,7 @@ def _certified_rate(cfg: Config, tau: float, cache: dict[Any, Any]) -> DecayRate
     for i in [*recurring, *rest]:
         r, s = rates[i], systems[i]
         ask = i not in recurring and floor is not None and floor <= r["exact"]
-        if ask and _certified_at(s.A0, s.A1, tau, floor, method=meth, order=ordr, epsilon=eps):
+        if ask and certify_decay(s.A0, s.A1, tau, floor, method=meth, order=ordr, epsilon=eps).certified:
             r["certified"], r["certified_at_least"] = floor, True
             continue
         c = search(r, s)
