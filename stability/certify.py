@@ -163,6 +163,13 @@ class Certificate:
     #: The delay model (:class:`stability.delays.DelayModel`); ``None`` for a constant delay.
     delay: Any = None
 
+    def distinct_parts(self) -> tuple[PartCertificate, ...]:
+        """The first part of each distinct system (:func:`system_key`), in order: equal parts, one entry."""
+        out: dict[bytes, PartCertificate] = {}
+        for part in self.parts:
+            out.setdefault(system_key(part.system), part)
+        return tuple(out.values())
+
     @property
     def referees(self) -> list[dict[str, Any]]:
         """One entry per referee, at the part where it binds (smallest bound): name, part, bound, inside."""

@@ -196,23 +196,17 @@ def _check_methods(*, urdf: bool) -> dict[str, str]:
 
 def roots_figure(cert: Certificate) -> Figure:
     """Rightmost characteristic roots of every distinct part at the configured delay."""
-    from stability.certify import system_key
-
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    seen: set[bytes] = set()
-    for part in cert.parts:
-        key = system_key(part.system)
-        if key in seen:
-            continue
-        seen.add(key)
+    distinct = cert.distinct_parts()
+    for part in distinct:
         roots = part.exact.roots
         ax.plot(roots.real, roots.imag, "o", ms=4, alpha=0.8, label=part.label[:40])
     ax.axvline(0.0, color="k", lw=0.8)
     ax.set_xlabel("Re s (1/s)")
     ax.set_ylabel("Im s (rad/s)")
     ax.set_title(f"rightmost characteristic roots at τ = {cert.tau:g} s")
-    if len(seen) <= 8:
+    if len(distinct) <= 8:
         ax.legend(fontsize=7, loc="best")
     ax.grid(alpha=0.3)
     right = cert.rightmost_root
@@ -227,14 +221,10 @@ def roots_figure(cert: Certificate) -> Figure:
 def abscissa_grid(cert: Certificate, *, points: int = 80) -> tuple[np.ndarray, list[Any]]:
     """The delays of the abscissa figure (0 to twice τ or 1.5 times the largest finite margin) and
     the distinct delayed systems of ``cert``'s parts."""
-    from stability.certify import system_key
-
-    systems: dict[bytes, Any] = {}
-    for part in cert.parts:
-        systems.setdefault(system_key(part.system), part)
-    finite = [p.margin.margin for p in systems.values() if math.isfinite(p.margin.margin) and p.margin.margin > 0]
+    distinct = cert.distinct_parts()
+    finite = [p.margin.margin for p in distinct if math.isfinite(p.margin.margin) and p.margin.margin > 0]
     tau_hi = max([2.0 * cert.tau, 1.5 * max(finite, default=0.0), 0.1])
-    return np.linspace(0.0, tau_hi, points), [p.system for p in systems.values()]
+    return np.linspace(0.0, tau_hi, points), [p.system for p in distinct]
 
 
 def abscissa_curve(systems: list[tuple[np.ndarray, np.ndarray]], taus: np.ndarray) -> np.ndarray:
@@ -252,7 +242,7 @@ def abscissa_figure(cert: Certificate, *, points: int = 80, curve: Any = None) -
 
     ``curve``: :func:`abscissa_curve` on :func:`abscissa_grid` of ``cert`` with the same ``points``,
     computed elsewhere (default: here)."""
-    from stability.certify import intersect_intervals, system_key
+    from stability.certify import intersect_intervals
 
     taus, distinct = abscissa_grid(cert, points=points)
     tau_hi = float(taus[-1])
@@ -261,15 +251,13 @@ def abscissa_figure(cert: Certificate, *, points: int = 80, curve: Any = None) -
     curve = np.asarray(curve, dtype=float)
     if curve.shape != taus.shape:
         raise ValueError(f"curve: expected {taus.size} values (one per delay), found shape {curve.shape}")
-    systems: dict[bytes, Any] = {}
-    for part in cert.parts:
-        systems.setdefault(system_key(part.system), part)
+    parts = cert.distinct_parts()
     # Green is where the loop is asymptotically stable: every part stable. The crossing analysis's
     # intervals are "modulo structural zero roots", so a part with a root at s = 0 for every τ (a
     # marginal loop) is stable nowhere, whatever its other roots do (issue 12 §3).
-    marginal = [p.label for p in systems.values() if p.margin.marginal]
+    marginal = [p.label for p in parts if p.margin.marginal]
     intervals: list[tuple[float, float]] = [] if marginal else [(0.0, math.inf)]
-    for part in systems.values():
+    for part in parts:
         intervals = intersect_intervals(intervals, list(part.margin.intervals))
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 3.8))
@@ -1069,14 +1057,11 @@ def _sim_kwargs(cfg: Config, quick: bool) -> dict[str, Any]:
     return {"duration": min(cfg.simulation.duration, 3.0)} if quick else {}
 
 
-#: Noise levels d of the noise study (the paper's Figs. 3–6).
-NOISE_LEVELS = (0.0, 0.05, 0.1, 0.2, 0.3)
-
-
 def simulation_requests(cfg: Config, *, quick: bool = False) -> dict[str, list[dict[str, Any]]]:
     """The :func:`~stability.simulate.simulate` calls behind each part of the simulation section, as
     keyword arguments: the configured run, SMC against SOSMC, each protocol, each noise level."""
     from stability.config import PROTOCOLS
+    from stability.simulate import NOISE_LEVELS
 
     kw = _sim_kwargs(cfg, quick)
     return {
@@ -1201,7 +1186,7 @@ def _network_sections(cfg: Config, data: dict[str, Any], figures: list[Figure], 
     """Synchronisation per protocol (Figs. 8–10) and the noise sweep (Figs. 3–6), from the memo's runs
     and those ``runs`` waits for."""
     from stability.config import PROTOCOLS
-    from stability.simulate import noise_study, sync_study
+    from stability.simulate import NOISE_LEVELS, noise_study, sync_study
 
     timings: dict[str, float] = {}
     remote, timings["simulations in the second process"] = _timed(

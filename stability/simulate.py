@@ -110,6 +110,7 @@ from stability.validation import as_vector, positive_float
 
 __all__ = [
     "BACKENDS",
+    "NOISE_LEVELS",
     "SimulationResult",
     "chattering_study",
     "max_stable_step",
@@ -124,6 +125,8 @@ __all__ = [
 KINDS = ("sosmc", "smc", "passive")  # passive: zero torque (plant checks)
 RK4_BOUND = 2.5
 _FREE_CHUNK = 250  # steps per chunk when tau = 0 (no delay to bound the chunk)
+#: Noise levels d of :func:`noise_study` (the paper's Figs. 3–6).
+NOISE_LEVELS = (0.0, 0.05, 0.1, 0.2, 0.3)
 # -fno-semantic-interposition: CasADi's helpers (casadi_sq, casadi_copy, ...) are global functions
 # in a -fPIC library, so without it every x*x of the model was a call through the PLT; with it gcc
 # inlines them (the same operations, so the same bits). docs/urdf.md has the measurements.
@@ -790,13 +793,10 @@ class _History:
         self.q0 = q0
         self.f = factors  # (B, steps+1, p, 2, n)
 
-    def delayed(self, k0: int, L: int, out: np.ndarray | None = None) -> np.ndarray:
-        """Measured delayed inputs of steps ``k0..k0+L-1``: shape (B, L, 6, p, n), written into ``out``
-        when given (a view of the chunk's input buffer: no intermediate stack)."""
+    def delayed(self, k0: int, L: int, out: np.ndarray) -> np.ndarray:
+        """Measured delayed inputs of steps ``k0..k0+L-1``, shape (B, L, 6, p, n), written into ``out``
+        (a view of the chunk's input buffer: no intermediate stack) and returned."""
         N, h = self.plan.N, self.plan.h
-        B = self.f.shape[0]
-        if out is None:
-            out = np.empty((B, L, 6, self.plan.p, self.plan.n))
         if N == 0:  # no delay: the integrator reads its own current state, these are unused
             out[...] = 0.0
             return out
@@ -877,14 +877,12 @@ class _History:
         B = self.f.shape[0]
         return np.arange(B).reshape(B, *([1] * (ndim - 1)))
 
-    def state(self, k: int) -> np.ndarray:
-        """State vectors (robot-major: q, dq, z, sigma) of every run at grid ``k``: (B, 4pn)."""
-        st = np.stack([self.q[:, k], self.dq[:, k], self.z[:, k], self.sigma[:, k]], axis=2)  # (B, p, 4, n)
-        return st.reshape(st.shape[0], -1)
-
     def state_into(self, k: int, out: np.ndarray) -> None:
-        """:meth:`state` written into ``out`` (shape (B, 4pn), e.g. an input buffer) without a stack."""
+        """State vectors (robot-major: q, dq, z, sigma) of every run at grid ``k``, written into ``out``
+        (shape (B, 4pn), e.g. an input buffer)."""
         st = out.reshape(out.shape[0], self.plan.p, 4, self.plan.n)
+        if not np.shares_memory(st, out):
+            raise ComputationError("internal: the state view of the input buffer is a copy")
         st[:, :, 0], st[:, :, 1], st[:, :, 2], st[:, :, 3] = self.q[:, k], self.dq[:, k], self.z[:, k], self.sigma[:, k]
 
 
@@ -1109,7 +1107,7 @@ def _run_adversarial(
     assert y is not None
     last = np.zeros(B)
     last_slope = np.zeros(B)
-    x_in[...] = hist.state(0)
+    hist.state_into(0, x_in)
     nf_in[...] = factors[:, 0].reshape(B, -1)  # unit factors without noise: set once
     for k in range(steps):
         t_k = k * h
@@ -1736,7 +1734,7 @@ def chattering_study(cfg: Config, *, runner: Callable[..., SimulationResult] | N
 
 
 def noise_study(
-    cfg: Config, levels: Sequence[float] = (0.0, 0.05, 0.1, 0.2, 0.3), *,
+    cfg: Config, levels: Sequence[float] = NOISE_LEVELS, *,
     runner: Callable[..., SimulationResult] | None = None, **kwargs: Any,
 ) -> dict[str, Any]:
     """Tracking under multiplicative measurement noise of each level (paper Figs. 3–6).
